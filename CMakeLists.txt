@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.25)
+project(guise VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Anonymising virtual camera for Linux video calls")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(GUISE_BUILD_TESTS "Build the unit and integration tests" ON)
+option(GUISE_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+
+# Every dependency is a Debian 12 package (scripts/debian-packages.txt).
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio objdetect)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(glfw3 3.3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
+
+include(GNUInstallDirs)
+set(GUISE_DATADIR "${CMAKE_INSTALL_FULL_DATADIR}/guise")
+
+add_subdirectory(lib)
+add_subdirectory(daemon)
+add_subdirectory(tools)
+
+if(GUISE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GUISE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+install(FILES config/guise.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/guise)
+install(FILES config/v4l2loopback-guise.conf DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/modprobe.d)
+install(FILES config/modules-load-guise.conf DESTINATION ${CMAKE_INSTALL_LIBDIR}/modules-load.d
+        RENAME guise.conf)
+install(FILES systemd/guised.service DESTINATION ${CMAKE_INSTALL_LIBDIR}/systemd/user)
+install(FILES docs/man/guised.1 docs/man/guisectl.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)

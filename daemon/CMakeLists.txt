@@ -1,0 +1,1 @@
+# guised: see daemon/

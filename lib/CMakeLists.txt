@@ -1,0 +1,23 @@
+# One folder per pipeline stage (DESIGN.md); each builds one static library guise_<stage>
+# from the .cpp files in it. guise_stage(NAME [PUBLIC deps...] [PRIVATE deps...]).
+function(guise_stage name)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+  if(sources)
+    add_library(guise_${name} STATIC ${sources})
+    target_include_directories(guise_${name} PUBLIC ${PROJECT_SOURCE_DIR}/lib)
+    target_link_libraries(guise_${name} ${ARGN})
+  else()
+    add_library(guise_${name} INTERFACE)
+    target_include_directories(guise_${name} INTERFACE ${PROJECT_SOURCE_DIR}/lib)
+  endif()
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(config)
+add_subdirectory(io)
+add_subdirectory(track)
+add_subdirectory(avatar)
+add_subdirectory(transfer)
+add_subdirectory(render)
+add_subdirectory(ipc)
+add_subdirectory(pipeline)

@@ -1,0 +1,1 @@
+guise_stage(avatar PUBLIC guise_core)

@@ -1,0 +1,1 @@
+guise_stage(config PUBLIC guise_core PRIVATE PkgConfig::TOMLPP)

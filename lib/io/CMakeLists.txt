@@ -1,0 +1,8 @@
+set(io_private opencv_videoio opencv_imgcodecs glfw)
+if(LIBCAMERA_FOUND)
+  list(APPEND io_private PkgConfig::LIBCAMERA)
+endif()
+guise_stage(io PUBLIC guise_core PRIVATE ${io_private})
+if(LIBCAMERA_FOUND)
+  target_compile_definitions(guise_io PRIVATE GUISE_HAVE_LIBCAMERA=1)
+endif()

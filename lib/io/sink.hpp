@@ -1,0 +1,31 @@
+#pragma once
+
+#include <string>
+
+#include "core/frame.hpp"
+#include "core/pixel_format.hpp"
+#include "core/result.hpp"
+
+namespace guise::io {
+
+/// \brief The format every sink of one daemon is opened with.
+struct OutputFormat {
+  int width = 1280;
+  int height = 720;
+  int fps = 30;
+  PixelFormat pixel_format = PixelFormat::kYuyv;  ///< kYuyv or kI420
+};
+
+/// \brief Where avatar frames go: a v4l2loopback device, a y4m file or fifo, a preview.
+///
+/// A sink accepts only RenderedFrame: camera pixels cannot reach it by construction
+/// (DESIGN.md, the privacy invariant). write() is called from the output thread only.
+class Sink {
+ public:
+  virtual ~Sink() = default;
+  /// \brief Writes one frame (complete, or an error). The frame has the OutputFormat size.
+  virtual Result<void> write(const RenderedFrame& frame) = 0;
+  virtual std::string description() const = 0;
+};
+
+}  // namespace guise::io

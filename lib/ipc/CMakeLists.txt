@@ -1,0 +1,1 @@
+guise_stage(ipc PUBLIC guise_core)

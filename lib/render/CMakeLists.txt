@@ -1,0 +1,1 @@
+guise_stage(render PUBLIC guise_core guise_avatar)

@@ -1,0 +1,1 @@
+guise_stage(track PUBLIC guise_core)

@@ -1,0 +1,1 @@
+guise_stage(transfer PUBLIC guise_core)

@@ -1,0 +1,38 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# guise_tests(STAGE libs...): one test binary per folder of tests/, from its *_test.cpp.
+# Tests find the source tree, the build tree and the data cache through the environment.
+set(GUISE_TEST_ENV
+    GUISE_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+    GUISE_BUILD_DIR=${PROJECT_BINARY_DIR})
+function(guise_tests stage)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cpp)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(guise_${stage}_test ${sources})
+  target_include_directories(guise_${stage}_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(guise_${stage}_test PRIVATE ${ARGN} GTest::gtest_main GTest::gmock)
+  gtest_discover_tests(guise_${stage}_test PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}"
+                       SKIP_RETURN_CODE 77 DISCOVERY_TIMEOUT 60)
+endfunction()
+
+guise_tests(core guise_core)
+guise_tests(config guise_config)
+guise_tests(io guise_io)
+guise_tests(track guise_track)
+guise_tests(avatar guise_avatar)
+guise_tests(transfer guise_transfer)
+guise_tests(render guise_render)
+guise_tests(ipc guise_ipc)
+guise_tests(pipeline guise_pipeline)
+
+# Whole-program tests (shell, driving the real binaries); see tests/cli/.
+file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.sh)
+foreach(t ${cli_tests})
+  get_filename_component(name ${t} NAME_WE)
+  add_test(NAME cli.${name} COMMAND bash ${t})
+  set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
+                       TIMEOUT 300)
+endforeach()

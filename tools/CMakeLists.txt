@@ -1,0 +1,1 @@
+# guisectl: see tools/
