@@ -13,9 +13,12 @@ function(guise_tests stage)
   endif()
   add_executable(guise_${stage}_test ${sources})
   target_include_directories(guise_${stage}_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_sources(guise_${stage}_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support/data.cpp)
   target_link_libraries(guise_${stage}_test PRIVATE ${ARGN} GTest::gtest_main GTest::gmock)
-  gtest_discover_tests(guise_${stage}_test PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}"
-                       SKIP_RETURN_CODE 77 DISCOVERY_TIMEOUT 60)
+  # GTEST_SKIP() (a device or service this machine lacks) shows as "Skipped" in ctest.
+  gtest_discover_tests(guise_${stage}_test DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
 guise_tests(core guise_core)

@@ -1,0 +1,48 @@
+// guisectl: the command-line client of guised and the offline tools (track, replay, ...).
+// Each subcommand lives in its own file in this folder and registers itself.
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include "command.hpp"
+#include "core/log.hpp"
+
+namespace guise::cli {
+
+namespace {
+std::vector<RegisterFn>& registry() {
+  static std::vector<RegisterFn> fns;
+  return fns;
+}
+}  // namespace
+
+bool register_command(RegisterFn fn) {
+  registry().push_back(fn);
+  return true;
+}
+const std::vector<RegisterFn>& registered_commands() { return registry(); }
+
+}  // namespace guise::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{"guisectl - control the guise virtual camera and run its offline tools"};
+  app.require_subcommand(1);
+  std::string log_level = "warn";
+  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")->capture_default_str();
+  app.set_version_flag("--version", std::string("guisectl ") + GUISE_VERSION);
+  int exit_code = 0;
+  for (auto fn : guise::cli::registered_commands()) fn(app, exit_code);
+  app.parse_complete_callback([&] { guise::setup_logging(log_level); });
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "guisectl: error: %s\n", e.what());
+    return 70;
+  }
+  return exit_code;
+}
