@@ -1,1 +1,1 @@
-guise_stage(avatar PUBLIC guise_core)
+guise_stage(avatar PUBLIC guise_core Eigen3::Eigen)

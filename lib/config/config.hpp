@@ -75,6 +75,9 @@ Result<Config> parse_config(std::string_view text, std::string_view origin);
 Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_path,
                            std::filesystem::path* loaded_from = nullptr);
 
+/// \brief Checks ranges and enumerations of a whole config (after command-line overrides).
+Result<void> validate(const Config& config);
+
 /// \brief The files load_config() would look at, in order.
 std::vector<std::filesystem::path> config_search_path();
 

@@ -1,0 +1,322 @@
+#include "engine.hpp"
+
+#include <systemd/sd-daemon.h>
+#include <time.h>
+
+#include <chrono>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "avatar/load.hpp"
+#include "io/open.hpp"
+
+namespace guise::daemon {
+
+using namespace std::chrono_literals;
+
+namespace {
+
+constexpr auto kCaptureTimeout = 100ms;   // how often capture wakes to check stop / stalls
+constexpr auto kProcessTimeout = 50ms;
+constexpr TimestampNs kNsPerSec = 1'000'000'000;
+
+void sleep_until_ns(TimestampNs t) {
+  timespec ts{static_cast<time_t>(t / kNsPerSec), static_cast<long>(t % kNsPerSec)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+std::optional<PixelFormat> capture_format(const std::string& name) {
+  if (name == "auto") return std::nullopt;
+  return parse_pixel_format(name);
+}
+
+cv::Scalar background_colour(const std::string& bg) {
+  // "#rrggbb" -> BGR; anything else (keep, an image) uses the avatar's own background.
+  if (bg.size() == 7 && bg[0] == '#') {
+    const unsigned v = static_cast<unsigned>(std::stoul(bg.substr(1), nullptr, 16));
+    return cv::Scalar(v & 0xff, (v >> 8) & 0xff, (v >> 16) & 0xff);
+  }
+  return cv::Scalar(0, 0, 0);
+}
+
+}  // namespace
+
+Engine::Engine(Options options) : options_(std::move(options)) {}
+
+Engine::~Engine() {
+  request_stop();
+  join();
+}
+
+Result<std::unique_ptr<Engine>> Engine::create(Options options) {
+  std::unique_ptr<Engine> e(new Engine(std::move(options)));
+  const config::Config& c = e->options_.config;
+
+  pipeline::Settings settings;
+  settings.output = {c.output.width, c.output.height, c.output.fps, c.output.format};
+  settings.framing = render::parse_framing(c.render.framing).value_or(render::Framing::kPortrait);
+  settings.background = background_colour(c.render.background);
+  settings.avatar = c.avatar.name;
+  settings.avatar_dir = c.avatar.directory.empty() ? avatar::default_avatar_dir()
+                                                   : std::filesystem::path(c.avatar.directory);
+  auto pipeline = pipeline::Pipeline::create(settings);
+  if (!pipeline) return pipeline.error();
+  e->pipeline_ = std::move(*pipeline);
+
+  io::CaptureRequest request{c.camera.width, c.camera.height, c.camera.fps,
+                             capture_format(c.camera.format)};
+  io::ReplayOptions replay;
+  replay.realtime = true;  // in the daemon a recording stands in for a camera
+  auto source = io::open_source(e->options_.source, request, replay);
+  if (!source) return source.error();
+  e->source_ = std::move(*source);
+  spdlog::info("source: {}", e->source_->info().description);
+
+  for (const auto& spec : e->options_.sinks) {
+    auto sink = io::open_sink(spec, settings.output);
+    if (!sink) return sink.error();
+    spdlog::info("sink: {} ({}x{} {} at {} fps)", (*sink)->description(), settings.output.width,
+                 settings.output.height, to_string(settings.output.pixel_format),
+                 settings.output.fps);
+    e->sinks_.push_back(std::move(*sink));
+  }
+  e->sink_failed_.assign(e->sinks_.size(), false);
+  return e;
+}
+
+void Engine::start() {
+  started_ns_ = monotonic_now_ns();
+  // The first thing any sink sees is the neutral avatar, before any camera frame.
+  if (auto first = pipeline_->neutral()) output_slot_.put(std::move(*first));
+  capture_ = std::thread([this] { capture_loop(); });
+  process_ = std::thread([this] { process_loop(); });
+  output_ = std::thread([this] { output_loop(); });
+}
+
+void Engine::join() {
+  stop_.store(true);
+  if (source_) source_->interrupt();
+  camera_slot_.wake();
+  for (auto* t : {&capture_, &process_, &output_}) {
+    if (t->joinable()) t->join();
+  }
+}
+
+void Engine::set_camera_ok(bool ok, const std::string& why) {
+  if (camera_ok_.exchange(ok) == ok) return;
+  if (ok) {
+    spdlog::info("camera: receiving frames");
+  } else {
+    counters_.stalls.fetch_add(1);
+    spdlog::warn("camera: {}; showing the neutral avatar", why);
+  }
+}
+
+void Engine::capture_loop() {
+  const auto stall_ns = static_cast<TimestampNs>(options_.config.camera.stall_timeout * kNsPerSec);
+  const auto reopen_ns =
+      static_cast<TimestampNs>(options_.config.camera.reopen_interval * kNsPerSec);
+  TimestampNs last_frame = monotonic_now_ns();
+  bool lost = false;
+  TimestampNs next_reopen = 0;
+  while (!stop_.load()) {
+    if (lost) {
+      const TimestampNs now = monotonic_now_ns();
+      if (now < next_reopen) {
+        sleep_until_ns(std::min(next_reopen, now + kNsPerSec / 10));
+        continue;
+      }
+      // Nobody may hold a frame of the old device while it is reopened (its pool may go).
+      camera_slot_.clear();
+      while (processing_camera_.load() && !stop_.load()) std::this_thread::yield();
+      if (auto r = source_->reopen(); r) {
+        lost = false;
+        last_frame = monotonic_now_ns();
+        spdlog::info("camera: reopened {}", source_->info().description);
+      } else {
+        spdlog::debug("camera: reopen failed: {}", r.error().message);
+        next_reopen = monotonic_now_ns() + reopen_ns;
+      }
+      continue;
+    }
+    auto frame = source_->read(kCaptureTimeout);
+    if (frame) {
+      last_frame = monotonic_now_ns();
+      counters_.frames_in.fetch_add(1);
+      set_camera_ok(true, "");
+      if (camera_slot_.put(std::move(*frame))) counters_.dropped_in.fetch_add(1);
+      continue;
+    }
+    const Error& err = frame.error();
+    switch (err.code) {
+      case Errc::kTimeout:
+        if (monotonic_now_ns() - last_frame > stall_ns) {
+          set_camera_ok(false, fmt::format("no frame for {:.1f} s (stalled)",
+                                           options_.config.camera.stall_timeout));
+        }
+        break;
+      case Errc::kCorrupt:
+        counters_.corrupt_frames.fetch_add(1);
+        spdlog::debug("camera: skipped a bad frame: {}", err.message);
+        break;
+      case Errc::kBusy:
+        counters_.dropped_in.fetch_add(1);
+        break;
+      case Errc::kEndOfStream:
+        spdlog::info("{}", err.message);
+        set_camera_ok(false, "the recording ended");
+        finished_.store(true);
+        stop_.store(true);
+        return;
+      default:  // kDeviceLost and anything unexpected: keep the output going, retry
+        set_camera_ok(false, err.message);
+        lost = true;
+        next_reopen = monotonic_now_ns() + reopen_ns;
+        break;
+    }
+  }
+}
+
+void Engine::process_loop() {
+  bool showing_neutral = true;
+  while (!stop_.load()) {
+    {
+      std::optional<std::string> ref;
+      {
+        std::lock_guard lock(pending_mutex_);
+        ref.swap(pending_avatar_);
+      }
+      if (ref) {
+        if (auto r = pipeline_->use_avatar(*ref); r) {
+          spdlog::info("avatar: now {}", pipeline_->avatar_name());
+          showing_neutral = false;  // re-render the neutral pose with the new avatar
+        } else {
+          spdlog::error("avatar: {}; keeping {}", r.error().message, pipeline_->avatar_name());
+        }
+      }
+    }
+    processing_camera_.store(true);
+    auto camera = camera_slot_.take(kProcessTimeout);
+    if (camera && camera_ok_.load()) {
+      auto out = pipeline_->process(*camera);
+      last_latency_ns_.store(monotonic_now_ns() - camera->timestamp());
+      camera.reset();
+      processing_camera_.store(false);
+      if (out) {
+        counters_.frames_processed.fetch_add(1);
+        output_slot_.put(std::move(*out));
+        showing_neutral = false;
+      }
+      continue;
+    }
+    camera.reset();
+    processing_camera_.store(false);
+    if (!camera_ok_.load() && !showing_neutral) {
+      if (auto n = pipeline_->neutral()) {
+        output_slot_.put(std::move(*n));
+        showing_neutral = true;
+      }
+    }
+  }
+}
+
+void Engine::output_loop() {
+  const TimestampNs period = kNsPerSec / options_.config.output.fps;
+  std::uint64_t watchdog_usec = 0;
+  const bool watchdog = sd_watchdog_enabled(0, &watchdog_usec) > 0;
+  TimestampNs next_watchdog = 0;
+  TimestampNs next = monotonic_now_ns();
+  std::uint64_t last_sequence = ~0ULL;
+  while (!stop_.load()) {
+    sleep_until_ns(next);
+    std::optional<RenderedFrame> frame = output_slot_.peek();
+    if (frame) {
+      if (frame->sequence() == last_sequence) counters_.repeated.fetch_add(1);
+      last_sequence = frame->sequence();
+      for (std::size_t i = 0; i < sinks_.size(); ++i) {
+        if (auto r = sinks_[i]->write(*frame); !r) {
+          counters_.sink_errors.fetch_add(1);
+          if (!sink_failed_[i]) spdlog::error("{}", r.error().message);
+          sink_failed_[i] = true;
+        } else if (sink_failed_[i]) {
+          spdlog::info("{}: writing again", sinks_[i]->description());
+          sink_failed_[i] = false;
+        }
+      }
+      const TimestampNs now = monotonic_now_ns();
+      if (first_out_ns_.load() == 0) first_out_ns_.store(now);
+      last_out_ns_.store(now);
+      const std::uint64_t n = counters_.frames_out.fetch_add(1) + 1;
+      if (n == 1) ready_.store(true);
+      if (options_.frame_limit && n >= options_.frame_limit) {
+        finished_.store(true);
+        stop_.store(true);
+        break;
+      }
+    }
+    const TimestampNs now = monotonic_now_ns();
+    if (watchdog && now >= next_watchdog) {
+      sd_notify(0, "WATCHDOG=1");
+      sd_notifyf(0, "STATUS=%s", status_line().c_str());
+      next_watchdog = now + static_cast<TimestampNs>(watchdog_usec) * 1000 / 2;
+    }
+    next += period;
+    if (now > next + period) {  // far behind (suspend, overload): skip, don't burst
+      counters_.late_ticks.fetch_add(static_cast<std::uint64_t>((now - next) / period));
+      next = now + period;
+    }
+  }
+  if (source_) source_->interrupt();
+  camera_slot_.wake();
+}
+
+void Engine::apply_config(const config::Config& config) {
+  if (config.avatar.name != options_.config.avatar.name) {
+    std::lock_guard lock(pending_mutex_);
+    pending_avatar_ = config.avatar.name;
+  }
+  spdlog::set_level(spdlog::level::from_str(config.daemon.log_level));
+  const auto& o = options_.config;
+  if (config.output.width != o.output.width || config.output.height != o.output.height ||
+      config.output.fps != o.output.fps || config.output.format != o.output.format ||
+      config.camera.source != o.camera.source || config.output.sinks != o.output.sinks) {
+    spdlog::warn("reload: camera and output settings take effect at the next restart");
+  }
+  options_.config.avatar = config.avatar;
+  options_.config.daemon.log_level = config.daemon.log_level;
+}
+
+std::string Engine::status_line() const {
+  const double up = static_cast<double>(monotonic_now_ns() - started_ns_) / kNsPerSec;
+  return fmt::format("{} | camera {} | out {} frames ({} repeated) | in {} ({} dropped) | up {:.0f} s",
+                     pipeline_->avatar_name(), camera_ok_.load() ? "ok" : "waiting",
+                     counters_.frames_out.load(), counters_.repeated.load(),
+                     counters_.frames_in.load(), counters_.dropped_in.load(), up);
+}
+
+nlohmann::json Engine::stats_json() const {
+  const TimestampNs first = first_out_ns_.load(), last = last_out_ns_.load();
+  const std::uint64_t out = counters_.frames_out.load();
+  const double span = static_cast<double>(last - first) / kNsPerSec;
+  return {
+      {"frames_in", counters_.frames_in.load()},
+      {"dropped_in", counters_.dropped_in.load()},
+      {"frames_processed", counters_.frames_processed.load()},
+      {"frames_out", out},
+      {"repeated", counters_.repeated.load()},
+      {"late_ticks", counters_.late_ticks.load()},
+      {"sink_errors", counters_.sink_errors.load()},
+      {"corrupt_frames", counters_.corrupt_frames.load()},
+      {"stalls", counters_.stalls.load()},
+      {"output_fps", out > 1 && span > 0 ? static_cast<double>(out - 1) / span : 0.0},
+      {"configured_fps", options_.config.output.fps},
+      {"latency_ms", static_cast<double>(last_latency_ns_.load()) / 1e6},
+      {"avatar", pipeline_->avatar_name()},
+      {"uptime_s", static_cast<double>(monotonic_now_ns() - started_ns_) / kNsPerSec},
+  };
+}
+
+}  // namespace guise::daemon

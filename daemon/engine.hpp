@@ -1,0 +1,107 @@
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "config/config.hpp"
+#include "core/frame.hpp"
+#include "io/devices.hpp"
+#include "io/sink.hpp"
+#include "io/source.hpp"
+#include "latest.hpp"
+#include "pipeline/pipeline.hpp"
+
+namespace guise::daemon {
+
+/// \brief Counters of a running daemon (all atomics: read from any thread).
+struct Counters {
+  std::atomic<std::uint64_t> frames_in{0};        ///< camera frames captured
+  std::atomic<std::uint64_t> dropped_in{0};       ///< captured but replaced before processing
+  std::atomic<std::uint64_t> frames_processed{0}; ///< rendered from a camera frame
+  std::atomic<std::uint64_t> frames_out{0};       ///< output ticks written to the sinks
+  std::atomic<std::uint64_t> repeated{0};         ///< ticks that sent the previous frame again
+  std::atomic<std::uint64_t> late_ticks{0};       ///< ticks the output clock missed (skipped)
+  std::atomic<std::uint64_t> sink_errors{0};
+  std::atomic<std::uint64_t> corrupt_frames{0};
+  std::atomic<std::uint64_t> stalls{0};           ///< times the camera stalled or was lost
+};
+
+/// \brief The three threads of guised: capture, processing, output.
+///
+/// Capture keeps at most one pending camera frame (latest wins). Processing renders it.
+/// Output runs on its own clock at the configured fps and always writes the newest
+/// rendered frame, repeating the last one when processing is late or the camera stalls:
+/// the virtual camera never freezes while the daemon runs. When the camera stalls or is
+/// lost, processing switches the output to the neutral avatar; camera pixels never reach
+/// a sink (sinks take RenderedFrame only).
+class Engine {
+ public:
+  struct Options {
+    config::Config config;
+    std::string source;              ///< resolved source spec
+    std::vector<std::string> sinks;  ///< resolved sink specs
+    std::uint64_t frame_limit = 0;   ///< stop after this many output frames; 0 = run
+  };
+
+  /// \brief Opens the source, the sinks and the pipeline; errors are fatal start-up errors.
+  static Result<std::unique_ptr<Engine>> create(Options options);
+  ~Engine();
+
+  /// \brief Starts the threads; returns at once.
+  void start();
+  /// \brief Asks the threads to stop (any thread, signal-safe enough: sets a flag).
+  void request_stop() { stop_.store(true); }
+  /// \brief Joins the threads. Idempotent.
+  void join();
+  /// \brief True once the engine stopped by itself (frame limit, end of a recording).
+  bool finished() const { return finished_.load(); }
+  /// \brief True once the first frame has been written to every sink.
+  bool ready() const { return ready_.load(); }
+
+  /// \brief Applies a reloaded config: what can change live changes; the rest is logged.
+  void apply_config(const config::Config& config);
+
+  const Counters& counters() const { return counters_; }
+  std::string status_line() const;
+  nlohmann::json stats_json() const;
+
+ private:
+  explicit Engine(Options options);
+  void capture_loop();
+  void process_loop();
+  void output_loop();
+  void set_camera_ok(bool ok, const std::string& why);
+
+  Options options_;
+  std::unique_ptr<pipeline::Pipeline> pipeline_;
+  std::unique_ptr<io::Source> source_;
+  std::vector<std::unique_ptr<io::Sink>> sinks_;
+  std::vector<bool> sink_failed_;
+
+  // Declared after pipeline_ and source_: their frames point into those pools.
+  LatestSlot<CameraFrame> camera_slot_;
+  LatestSlot<RenderedFrame> output_slot_;
+
+  Counters counters_;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> finished_{false};
+  std::atomic<bool> ready_{false};
+  std::atomic<bool> camera_ok_{false};
+  std::atomic<bool> processing_camera_{false};
+  TimestampNs started_ns_ = 0;
+  std::atomic<TimestampNs> first_out_ns_{0};
+  std::atomic<TimestampNs> last_out_ns_{0};
+  std::atomic<TimestampNs> last_latency_ns_{0};
+  std::mutex pending_mutex_;
+  std::optional<std::string> pending_avatar_;
+  std::thread capture_, process_, output_;
+};
+
+}  // namespace guise::daemon

@@ -1,0 +1,66 @@
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <optional>
+
+namespace guise::daemon {
+
+/// \brief A hand-over slot between two threads that holds at most one value: the latest.
+///
+/// put() replaces an untaken value (the caller counts it as dropped) and never blocks on
+/// the consumer; nothing queues behind a slow stage.
+template <typename T>
+class LatestSlot {
+ public:
+  /// \return true if an untaken value was replaced (dropped).
+  bool put(T value) {
+    bool replaced;
+    {
+      std::lock_guard lock(mutex_);
+      replaced = value_.has_value();
+      value_ = std::move(value);
+    }
+    cv_.notify_one();
+    return replaced;
+  }
+
+  /// \brief Takes the value, waiting up to \p timeout for one.
+  std::optional<T> take(std::chrono::milliseconds timeout) {
+    std::unique_lock lock(mutex_);
+    cv_.wait_for(lock, timeout, [&] { return value_.has_value() || woken_; });
+    woken_ = false;
+    std::optional<T> out = std::move(value_);
+    value_.reset();
+    return out;
+  }
+
+  /// \brief A copy of the value, leaving it in place (for "send the last frame again").
+  std::optional<T> peek() const {
+    std::lock_guard lock(mutex_);
+    return value_;
+  }
+
+  void clear() {
+    std::lock_guard lock(mutex_);
+    value_.reset();
+  }
+
+  /// \brief Wakes a waiting take() without a value (shutdown).
+  void wake() {
+    {
+      std::lock_guard lock(mutex_);
+      woken_ = true;
+    }
+    cv_.notify_all();
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::optional<T> value_;
+  bool woken_ = false;
+};
+
+}  // namespace guise::daemon

@@ -1,0 +1,187 @@
+// guised: the guise daemon. Options, config, the engine from lib/, signals, sd_notify.
+#include <pthread.h>
+#include <signal.h>
+#include <systemd/sd-daemon.h>
+
+#include <cstdio>
+#include <fstream>
+#include <optional>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "config/config.hpp"
+#include "core/log.hpp"
+#include "engine.hpp"
+#include "io/devices.hpp"
+
+namespace {
+
+using guise::Errc;
+using guise::Error;
+namespace config = guise::config;
+
+int fail(const Error& e) {
+  spdlog::error("{}", e.message);
+  return guise::exit_code_for(e.code);
+}
+
+/// Fills in the source and sinks when neither the command line nor the config names them.
+std::optional<Error> resolve_io(const config::Config& c, std::string& source,
+                                std::vector<std::string>& sinks) {
+  if (source.empty()) source = c.camera.source;
+  if (source.empty()) {
+    if (auto cam = guise::io::find_camera_device()) {
+      source = "v4l2:" + *cam;
+    } else {
+      return guise::make_error(Errc::kNotFound,
+                               "no camera found (no V4L2 capture device other than v4l2loopback); "
+                               "name one with --source v4l2:/dev/videoN, or replay a recording "
+                               "with --source replay:FILE, or set [camera] source in guise.toml");
+    }
+  }
+  if (sinks.empty()) sinks = c.output.sinks;
+  if (sinks.empty()) {
+    if (auto dev = guise::io::find_loopback_device("guise")) {
+      sinks.push_back("v4l2:" + *dev);
+    } else {
+      return guise::make_error(
+          Errc::kNotFound,
+          "no output: no v4l2loopback device labelled 'guise' is loaded (load it with "
+          "`modprobe v4l2loopback exclusive_caps=1 card_label=guise`, see docs/devices.md), "
+          "or write to a file with --sink y4m:FILE.y4m, or set [output] sinks in guise.toml");
+    }
+  }
+  return std::nullopt;
+}
+
+bool write_stats(const std::string& path, const nlohmann::json& stats) {
+  const std::string tmp = path + ".partial";
+  {
+    std::ofstream f(tmp);
+    f << stats.dump(2) << '\n';
+    if (!f) return false;
+  }
+  return std::rename(tmp.c_str(), path.c_str()) == 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"guised - the guise anonymising virtual camera daemon.\n"
+               "Reads the camera, tracks the face, animates the avatar and writes it to a "
+               "v4l2loopback device (or a y4m file). Camera pixels never reach the output."};
+  std::optional<std::string> config_path, avatar, size, format, log_level, stats_path;
+  std::optional<int> fps;
+  std::string source;
+  std::vector<std::string> sinks;
+  std::uint64_t frames = 0;
+  app.add_option("-c,--config", config_path, "config file (default: ~/.config/guise/guise.toml, "
+                                             "then /etc/guise/guise.toml)");
+  app.add_option("-s,--source", source, "v4l2:/dev/videoN | v4l2:CARD | libcamera:ID | "
+                                        "replay:PATH[?loop=1&realtime=1]");
+  app.add_option("-o,--sink", sinks, "v4l2:/dev/videoN | v4l2:guise | y4m:PATH | preview "
+                                     "(repeatable)");
+  app.add_option("-a,--avatar", avatar, "built-in avatar name, avatar package folder or image");
+  app.add_option("-n,--frames", frames, "stop cleanly after N output frames (0: run until "
+                                        "stopped)");
+  app.add_option("--size", size, "output size WxH (even), e.g. 1280x720");
+  app.add_option("--fps", fps, "output frame rate")->check(CLI::Range(1, 120));
+  app.add_option("--format", format, "output pixel format: yuyv | i420");
+  app.add_option("--log-level", log_level, "trace | debug | info | warn | error");
+  app.add_option("--stats", stats_path, "write counters as JSON to this file at exit");
+  app.set_version_flag("--version", std::string("guised ") + GUISE_VERSION);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 64;
+  }
+  guise::setup_logging(log_level.value_or("info"));
+
+  std::filesystem::path loaded_from;
+  std::optional<std::filesystem::path> explicit_config;
+  if (config_path) explicit_config = *config_path;
+  auto loaded = config::load_config(explicit_config, &loaded_from);
+  if (!loaded) return fail(loaded.error());
+  config::Config cfg = std::move(*loaded);
+  spdlog::info("config: {}", loaded_from.empty() ? "built-in defaults" : loaded_from.string());
+
+  // Command-line overrides, validated like the file.
+  if (avatar) cfg.avatar.name = *avatar;
+  if (fps) cfg.output.fps = *fps;
+  if (log_level) cfg.daemon.log_level = *log_level;
+  if (size) {
+    std::smatch m;
+    if (!std::regex_match(*size, m, std::regex(R"((\d+)x(\d+))"))) {
+      return fail(guise::make_error(Errc::kInvalidArgument,
+                                    fmt::format("--size {}: write WIDTHxHEIGHT, e.g. 1280x720", *size)));
+    }
+    cfg.output.width = std::stoi(m[1]);
+    cfg.output.height = std::stoi(m[2]);
+  }
+  if (format) {
+    auto f = guise::parse_pixel_format(*format);
+    if (!f || (*f != guise::PixelFormat::kYuyv && *f != guise::PixelFormat::kI420)) {
+      return fail(guise::make_error(Errc::kInvalidArgument,
+                                    fmt::format("--format {}: use yuyv or i420", *format)));
+    }
+    cfg.output.format = *f;
+  }
+  if (auto v = config::validate(cfg); !v) return fail(v.error());
+  spdlog::set_level(spdlog::level::from_str(cfg.daemon.log_level));
+  if (auto e = resolve_io(cfg, source, sinks)) return fail(*e);
+
+  // Signals are taken synchronously by this thread; the engine's threads never see them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  auto engine = guise::daemon::Engine::create({cfg, source, sinks, frames});
+  if (!engine) return fail(engine.error());
+  (*engine)->start();
+
+  bool notified_ready = false;
+  const timespec tick{0, 100'000'000};
+  while (!(*engine)->finished()) {
+    siginfo_t info{};
+    const int sig = sigtimedwait(&signals, &info, &tick);
+    if (!notified_ready && (*engine)->ready()) {
+      sd_notifyf(0, "READY=1\nSTATUS=%s", (*engine)->status_line().c_str());
+      notified_ready = true;
+    }
+    if (sig == SIGTERM || sig == SIGINT) {
+      spdlog::info("stopping ({})", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+      sd_notify(0, "STOPPING=1");
+      break;
+    }
+    if (sig == SIGHUP) {
+      sd_notify(0, "RELOADING=1");
+      auto reloaded = config::load_config(explicit_config, &loaded_from);
+      if (reloaded && config::validate(*reloaded)) {
+        (*engine)->apply_config(*reloaded);
+        spdlog::info("reloaded {}", loaded_from.empty() ? "built-in defaults" : loaded_from.string());
+      } else if (!reloaded) {
+        spdlog::error("reload failed, keeping the running config: {}", reloaded.error().message);
+      } else {
+        spdlog::error("reload failed, keeping the running config: {}",
+                      config::validate(*reloaded).error().message);
+      }
+      sd_notify(0, "READY=1");
+    }
+  }
+  (*engine)->request_stop();
+  (*engine)->join();
+  const auto stats = (*engine)->stats_json();
+  spdlog::info("stopped: {}", (*engine)->status_line());
+  if (stats_path && !write_stats(*stats_path, stats)) {
+    spdlog::error("--stats {}: cannot write the file", *stats_path);
+  }
+  engine->reset();  // closes the sinks: a y4m file is published (renamed) here
+  return 0;
+}

@@ -1,0 +1,45 @@
+#pragma once
+
+#include <array>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+#include "core/result.hpp"
+
+namespace guise::avatar {
+
+/// \brief 68 landmarks in iBUG order, pixel coordinates of the avatar image.
+using Landmarks = Eigen::Matrix<float, 68, 2>;
+
+/// \brief An eye's pupil: centre (pixels) and iris radius.
+struct Pupil {
+  cv::Point2f centre;
+  float radius = 0;
+};
+
+/// \brief One still avatar: an image and what is known about its face.
+struct Avatar {
+  std::string name;
+  cv::Mat image;         ///< BGR, 8 bit
+  Landmarks landmarks;   ///< iBUG-68
+  std::array<Pupil, 2> pupils;  ///< [0] the avatar's right eye (points 36-41), [1] left (42-47)
+  bool has_pupils = false;
+  std::vector<cv::Point2f> mouth_interior;  ///< optional polygon; empty = inner lips 60-67
+};
+
+/// \brief Names of the avatars built into guise ("mask", "cartoon", "robot").
+const std::vector<std::string>& builtin_avatar_names();
+
+/// \brief Draws a built-in avatar of \p size x \p size pixels. Its landmarks and pupils
+/// are exact by construction: the drawing is made from them. Deterministic.
+Result<Avatar> make_builtin_avatar(std::string_view name, int size = 512);
+
+/// \brief The 68-point face layout the built-in avatars are drawn from, in face units:
+/// origin between the eyes, x to the image right, y down, half the face width = 1.
+const Landmarks& canonical_layout();
+
+}  // namespace guise::avatar

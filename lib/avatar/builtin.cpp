@@ -1,0 +1,181 @@
+// Built-in avatars, drawn by code from one canonical 68-point layout so that their
+// landmarks and pupils are exact. Human-like in layout, visibly not human.
+#include <cmath>
+#include <numbers>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "avatar/avatar.hpp"
+
+namespace guise::avatar {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+Landmarks make_layout() {
+  Landmarks p;
+  // Jaw 0-16: from the face's right (image left) round the chin.
+  for (int i = 0; i <= 16; ++i) {
+    const double t = kPi * i / 16.0;
+    p.row(i) << static_cast<float>(-std::cos(t) * 0.98), static_cast<float>(-0.12 + std::sin(t) * 1.28);
+  }
+  // Brows 17-21 (right) and 22-26 (left): arcs above the eyes.
+  for (int k = 0; k < 5; ++k) {
+    const double x = 0.18 + 0.17 * k;
+    const double arch = 0.1 * std::sin(kPi * (k + 0.6) / 5.2);
+    p.row(21 - k) << static_cast<float>(-x), static_cast<float>(-0.5 - arch);
+    p.row(22 + k) << static_cast<float>(x), static_cast<float>(-0.5 - arch);
+  }
+  // Nose bridge 27-30, nostrils 31-35.
+  for (int k = 0; k < 4; ++k) p.row(27 + k) << 0.f, static_cast<float>(-0.28 + 0.16 * k);
+  const float nx[5] = {-0.2f, -0.1f, 0.f, 0.1f, 0.2f};
+  const float ny[5] = {0.27f, 0.3f, 0.32f, 0.3f, 0.27f};
+  for (int k = 0; k < 5; ++k) p.row(31 + k) << nx[k], ny[k];
+  // Eyes: 36 outer, 37-38 upper lid, 39 inner, 40-41 lower lid (right eye); mirrored left.
+  const float ex[6] = {-0.66f, -0.54f, -0.38f, -0.26f, -0.38f, -0.54f};
+  const float ey[6] = {-0.28f, -0.37f, -0.37f, -0.28f, -0.2f, -0.2f};
+  for (int k = 0; k < 6; ++k) p.row(36 + k) << ex[k], ey[k];
+  const int mirror[6] = {45, 44, 43, 42, 47, 46};
+  for (int k = 0; k < 6; ++k) p.row(mirror[k]) << -ex[k], ey[k];
+  // Outer lips 48-59, inner lips 60-67 (slightly parted so the interior exists).
+  const float ox[12] = {-0.4f, -0.26f, -0.1f, 0.f, 0.1f, 0.26f, 0.4f, 0.26f, 0.1f, 0.f, -0.1f, -0.26f};
+  const float oy[12] = {0.6f, 0.53f, 0.5f, 0.52f, 0.5f, 0.53f, 0.6f, 0.7f, 0.74f, 0.75f, 0.74f, 0.7f};
+  for (int k = 0; k < 12; ++k) p.row(48 + k) << ox[k], oy[k];
+  const float ix[8] = {-0.33f, -0.1f, 0.f, 0.1f, 0.33f, 0.1f, 0.f, -0.1f};
+  const float iy[8] = {0.6f, 0.585f, 0.59f, 0.585f, 0.6f, 0.615f, 0.62f, 0.615f};
+  for (int k = 0; k < 8; ++k) p.row(60 + k) << ix[k], iy[k];
+  return p;
+}
+
+struct Style {
+  cv::Scalar background, skin, skin_edge, brow, lips, mouth, sclera, iris;
+  bool robot = false;
+};
+
+Style style_for(std::string_view name) {
+  if (name == "mask") {  // a porcelain carnival mask on deep purple
+    return {{70, 20, 45}, {235, 240, 245}, {40, 170, 210}, {60, 120, 160}, {50, 40, 190},
+            {30, 20, 40}, {250, 250, 250}, {150, 90, 30}};
+  }
+  if (name == "cartoon") {  // a yellow cartoon face on sky blue
+    return {{235, 200, 120}, {60, 210, 250}, {20, 120, 200}, {30, 60, 90}, {60, 60, 200},
+            {40, 30, 90}, {255, 255, 255}, {60, 140, 40}};
+  }
+  // robot: brushed steel on dark teal, cyan LED eyes
+  return {{70, 60, 20}, {175, 170, 165}, {90, 85, 80}, {60, 60, 60}, {80, 80, 80},
+          {25, 25, 25}, {60, 40, 20}, {255, 230, 60}, true};
+}
+
+std::vector<cv::Point> poly(const Landmarks& p, int from, int to) {
+  std::vector<cv::Point> v;
+  for (int i = from; i <= to; ++i) v.emplace_back(cvRound(p(i, 0) * 16), cvRound(p(i, 1) * 16));
+  return v;
+}
+
+void fill(cv::Mat& img, const std::vector<cv::Point>& pts, const cv::Scalar& c) {
+  cv::fillPoly(img, std::vector<std::vector<cv::Point>>{pts}, c, cv::LINE_AA, 4);
+}
+
+}  // namespace
+
+const Landmarks& canonical_layout() {
+  static const Landmarks layout = make_layout();
+  return layout;
+}
+
+const std::vector<std::string>& builtin_avatar_names() {
+  static const std::vector<std::string> names = {"mask", "cartoon", "robot"};
+  return names;
+}
+
+Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
+  bool known = false;
+  for (const auto& n : builtin_avatar_names()) known = known || n == name;
+  if (!known) {
+    return make_error(Errc::kNotFound, fmt::format("no built-in avatar '{}'; built-in avatars: "
+                                                   "mask, cartoon, robot", name));
+  }
+  if (size < 64 || size > 4096) {
+    return make_error(Errc::kInvalidArgument, fmt::format("avatar size {} is outside 64..4096", size));
+  }
+  const Style st = style_for(name);
+  Avatar a;
+  a.name = std::string(name);
+  a.image.create(size, size, CV_8UC3);
+  a.image.setTo(st.background);
+  // Face units -> pixels: the face (2 units wide) spans 45% of the image, a bit above centre.
+  const float scale = 0.225f * static_cast<float>(size);
+  const cv::Point2f centre(0.5f * static_cast<float>(size), 0.42f * static_cast<float>(size));
+  const Landmarks& c = canonical_layout();
+  a.landmarks.col(0) = c.col(0).array() * scale + centre.x;
+  a.landmarks.col(1) = c.col(1).array() * scale + centre.y;
+  const Landmarks& p = a.landmarks;
+  const int sh = 4;  // drawing with 4 fractional bits: landmarks are sub-pixel exact
+
+  // Head: the jaw closed over the forehead by an arc through the hairline.
+  std::vector<cv::Point> head = poly(p, 0, 16);
+  for (int k = 1; k < 16; ++k) {
+    const double t = kPi * k / 16.0;
+    head.emplace_back(cvRound((centre.x + std::cos(t) * 0.98 * scale) * 16),
+                      cvRound((centre.y - 0.12 * scale - std::sin(t) * (st.robot ? 0.85 : 1.05) * scale) * 16));
+  }
+  if (st.robot) {
+    cv::Rect box(cvRound(centre.x - 1.0 * scale), cvRound(centre.y - 1.0 * scale),
+                 cvRound(2.0 * scale), cvRound(2.25 * scale));
+    cv::rectangle(a.image, box, st.skin, cv::FILLED, cv::LINE_AA);
+    cv::rectangle(a.image, box, st.skin_edge, std::max(2, size / 100), cv::LINE_AA);
+    for (int k = 0; k < 5; ++k) {  // rivets
+      cv::circle(a.image, cv::Point(box.x + box.width * (k + 1) / 6, box.y + size / 40), size / 120,
+                 st.skin_edge, cv::FILLED, cv::LINE_AA);
+    }
+  } else {
+    fill(a.image, head, st.skin);
+    cv::polylines(a.image, std::vector<std::vector<cv::Point>>{head}, true, st.skin_edge,
+                  std::max(2, size / 90), cv::LINE_AA, sh);
+  }
+  // Brows.
+  for (int from : {17, 22}) {
+    cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, from, from + 4)}, false,
+                  st.brow, std::max(2, size / 45), cv::LINE_AA, sh);
+  }
+  // Nose.
+  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, 27, 30)}, false, st.skin_edge,
+                std::max(1, size / 150), cv::LINE_AA, sh);
+  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, 31, 35)}, false, st.skin_edge,
+                std::max(1, size / 150), cv::LINE_AA, sh);
+  // Eyes: sclera from the lids, iris and pupil at the eye centre, clipped to the lids.
+  for (int e = 0; e < 2; ++e) {
+    const int from = 36 + 6 * e;
+    const std::vector<cv::Point> lids = poly(p, from, from + 5);
+    cv::Mat mask(a.image.size(), CV_8UC1, cv::Scalar(0));
+    fill(mask, lids, cv::Scalar(255));
+    cv::Mat eye = a.image.clone();
+    fill(eye, lids, st.sclera);
+    const cv::Point2f ec = (cv::Point2f(p(from, 0), p(from, 1)) + cv::Point2f(p(from + 3, 0), p(from + 3, 1))) * 0.5f;
+    const float radius = 0.075f * scale * 1.25f;
+    cv::circle(eye, cv::Point(cvRound(ec.x * 16), cvRound(ec.y * 16)), cvRound(radius * 16), st.iris,
+               cv::FILLED, cv::LINE_AA, sh);
+    cv::circle(eye, cv::Point(cvRound(ec.x * 16), cvRound(ec.y * 16)), cvRound(radius * 0.45f * 16),
+               st.robot ? cv::Scalar(255, 255, 255) : cv::Scalar(15, 15, 15), cv::FILLED, cv::LINE_AA, sh);
+    eye.copyTo(a.image, mask);
+    cv::polylines(a.image, std::vector<std::vector<cv::Point>>{lids}, true, st.skin_edge,
+                  std::max(1, size / 160), cv::LINE_AA, sh);
+    a.pupils[e] = {ec, radius};
+  }
+  a.has_pupils = true;
+  // Mouth: lips, then the dark interior between the inner lips.
+  fill(a.image, poly(p, 48, 59), st.lips);
+  fill(a.image, poly(p, 60, 67), st.mouth);
+  if (st.robot) {  // grille
+    for (int k = 1; k < 8; ++k) {
+      const float x = p(48, 0) + (p(54, 0) - p(48, 0)) * k / 8.f;
+      cv::line(a.image, cv::Point(cvRound(x * 16), cvRound(p(51, 1) * 16)),
+               cv::Point(cvRound(x * 16), cvRound(p(57, 1) * 16)), st.skin_edge,
+               std::max(1, size / 200), cv::LINE_AA, sh);
+    }
+  }
+  return a;
+}
+
+}  // namespace guise::avatar
