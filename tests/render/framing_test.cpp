@@ -1,0 +1,52 @@
+#include "render/framing.hpp"
+
+#include <gtest/gtest.h>
+
+#include "render/neutral_renderer.hpp"
+#include "render/access.hpp"
+
+namespace guise::render {
+namespace {
+
+constexpr double kPixelTolerance = 1.0;
+
+cv::Point2d map(const cv::Mat& m, double x, double y) {
+  return {m.at<double>(0, 0) * x + m.at<double>(0, 1) * y + m.at<double>(0, 2),
+          m.at<double>(1, 0) * x + m.at<double>(1, 1) * y + m.at<double>(1, 2)};
+}
+
+TEST(Framing, PortraitPutsTheFaceAtAThirdOfTheHeightWhateverTheAvatarFraming) {
+  for (int size : {128, 512, 2048}) {
+    auto a = avatar::make_builtin_avatar("cartoon", size).value();
+    const cv::Mat m = framing_transform(a, {1280, 720}, Framing::kPortrait);
+    const double top = a.landmarks.col(1).minCoeff(), bottom = a.landmarks.col(1).maxCoeff();
+    const double cx = (a.landmarks.col(0).minCoeff() + a.landmarks.col(0).maxCoeff()) / 2;
+    EXPECT_NEAR(map(m, cx, bottom).y - map(m, cx, top).y, 240, kPixelTolerance) << size;
+    EXPECT_NEAR(map(m, cx, top).x, 640, kPixelTolerance) << size;
+  }
+}
+
+TEST(Framing, LetterboxFitsAndKeepStretches) {
+  auto a = avatar::make_builtin_avatar("robot", 400).value();
+  const cv::Mat lb = framing_transform(a, {1280, 720}, Framing::kLetterbox);
+  EXPECT_NEAR(map(lb, 0, 0).y, 0, kPixelTolerance);
+  EXPECT_NEAR(map(lb, 400, 400).y, 720, kPixelTolerance);
+  EXPECT_NEAR(map(lb, 0, 0).x, 280, kPixelTolerance);
+  const cv::Mat keep = framing_transform(a, {1280, 720}, Framing::kKeep);
+  EXPECT_NEAR(map(keep, 400, 400).x, 1280, kPixelTolerance);
+  EXPECT_NEAR(map(keep, 400, 400).y, 720, kPixelTolerance);
+  EXPECT_FALSE(parse_framing("zoom").has_value());
+}
+
+TEST(NeutralRenderer, RendersTheFramedAvatarIntoTheOutputFrame) {
+  NeutralRenderer r({320, 180}, Framing::kLetterbox, cv::Scalar(0, 255, 0));
+  r.set_avatar(avatar::make_builtin_avatar("mask", 256).value());
+  BufferPool pool(320, 180, CV_8UC3, 1);
+  RenderedFrame out(*pool.acquire(), 0, 0);
+  r.render(out);
+  EXPECT_EQ(out.pixels().at<cv::Vec3b>(90, 5), cv::Vec3b(0, 255, 0)) << "letterbox bar";
+  EXPECT_EQ(cv::norm(out.pixels(), r.framed(), cv::NORM_INF), 0);
+}
+
+}  // namespace
+}  // namespace guise::render

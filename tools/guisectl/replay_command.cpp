@@ -1,0 +1,104 @@
+// guisectl replay INPUT --avatar AVATAR --out OUT.y4m [--size WxH] [--framing F]
+// The daemon's pipeline, offline: one output frame per input frame, no pacing, deterministic.
+#include <unistd.h>
+
+#include <cstdio>
+#include <regex>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "avatar/load.hpp"
+#include "command.hpp"
+#include "io/open.hpp"
+#include "io/y4m_sink.hpp"
+#include "pipeline/pipeline.hpp"
+
+namespace guise::cli {
+namespace {
+
+struct ReplayArgs {
+  std::string input;
+  std::string avatar = "mask";
+  std::string out;
+  std::string size = "1280x720";
+  std::string framing = "portrait";
+  int fps = 30;
+  bool quiet = false;
+};
+
+int run_replay(const ReplayArgs& a) {
+  auto report = [](const Error& e) {
+    std::fprintf(stderr, "guisectl replay: %s\n", e.message.c_str());
+    return exit_code_for(e.code);
+  };
+  std::smatch m;
+  if (!std::regex_match(a.size, m, std::regex(R"((\d+)x(\d+))"))) {
+    return report(make_error(Errc::kInvalidArgument,
+                             fmt::format("--size {}: write WIDTHxHEIGHT, e.g. 1280x720", a.size)));
+  }
+  auto framing = render::parse_framing(a.framing);
+  if (!framing) {
+    return report(make_error(Errc::kInvalidArgument,
+                             fmt::format("--framing {}: use portrait, letterbox or keep", a.framing)));
+  }
+  pipeline::Settings settings;
+  settings.output = {std::stoi(m[1]), std::stoi(m[2]), a.fps, PixelFormat::kI420};
+  settings.framing = *framing;
+  settings.avatar = a.avatar;
+  settings.avatar_dir = avatar::default_avatar_dir();
+  auto pipe = pipeline::Pipeline::create(settings);
+  if (!pipe) return report(pipe.error());
+  auto source = io::open_source("replay:" + a.input, {});
+  if (!source) return report(source.error());
+  auto sink = io::open_y4m_sink(io::Spec{"y4m", a.out, {}}, settings.output);
+  if (!sink) return report(sink.error());
+
+  std::uint64_t n = 0;
+  const bool progress = !a.quiet && isatty(STDERR_FILENO);
+  for (;;) {
+    auto frame = (*source)->read(std::chrono::milliseconds(60'000));
+    if (!frame) {
+      if (frame.error().code == Errc::kEndOfStream) break;
+      if (frame.error().code == Errc::kCorrupt) {
+        spdlog::warn("{}", frame.error().message);
+        continue;
+      }
+      return report(frame.error());
+    }
+    auto out = (*pipe)->process(*frame);
+    if (!out) return report(out.error());
+    if (auto w = (*sink)->write(*out); !w) return report(w.error());
+    ++n;
+    if (progress && n % 30 == 0) {
+      std::fprintf(stderr, "\rguisectl replay: %llu frames", static_cast<unsigned long long>(n));
+    }
+  }
+  sink->reset();  // publishes OUT (written as OUT.partial until complete)
+  if (!a.quiet) {
+    std::fprintf(stderr, "%sguisectl replay: %llu frames -> %s\n", progress ? "\r" : "",
+                 static_cast<unsigned long long>(n), a.out.c_str());
+  }
+  return 0;
+}
+
+void add_replay(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<ReplayArgs>();
+  auto* cmd = app.add_subcommand("replay", "render a recording through the whole pipeline into "
+                                           "a y4m file (one output frame per input frame)");
+  cmd->add_option("input", args->input, "video file, y4m file or image folder")->required();
+  cmd->add_option("-a,--avatar", args->avatar, "built-in avatar name, package folder or image")
+      ->capture_default_str();
+  cmd->add_option("-o,--out", args->out, "output .y4m file")->required();
+  cmd->add_option("--size", args->size, "output WIDTHxHEIGHT (even)")->capture_default_str();
+  cmd->add_option("--framing", args->framing, "portrait | letterbox | keep")->capture_default_str();
+  cmd->add_option("--fps", args->fps, "frame rate written in the y4m header")->capture_default_str();
+  cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
+  cmd->callback([args, &exit_code] { exit_code = run_replay(*args); });
+}
+
+}  // namespace
+
+GUISE_COMMAND(add_replay);
+
+}  // namespace guise::cli
