@@ -24,6 +24,8 @@ struct Config {
     std::string format = "auto";  ///< [camera] format: auto | yuyv | mjpeg | nv12
     double stall_timeout = 1.0;   ///< [camera] stall_timeout: seconds without a frame = stalled
     double reopen_interval = 1.0; ///< [camera] reopen_interval: seconds between reopen tries
+
+    bool operator==(const Camera&) const = default;
   } camera;
 
   struct Output {
@@ -32,11 +34,15 @@ struct Config {
     int height = 720;                ///< [output] height (even)
     int fps = 30;                    ///< [output] fps
     PixelFormat format = PixelFormat::kYuyv;  ///< [output] format: yuyv | i420
+
+    bool operator==(const Output&) const = default;
   } output;
 
   struct Avatar {
     std::string name = "mask";  ///< [avatar] name: built-in name, package folder or image
     std::string directory;      ///< [avatar] directory: user avatars; empty = $XDG_DATA_HOME/guise/avatars
+
+    bool operator==(const Avatar&) const = default;
   } avatar;
 
   struct Render {
@@ -45,37 +51,74 @@ struct Config {
     std::string mouth = "user";       ///< [render] mouth: user | synthetic
     std::string background = "keep"; ///< [render] background: keep | #rrggbb | image path
     double texture_weight = 1.0;      ///< [render] texture_weight: 0 switches the texture basis off
+
+    bool operator==(const Render&) const = default;
   } render;
 
   struct Tracking {
     double smoothing = 1.0;        ///< [tracking] smoothing: One-Euro min cutoff (Hz); lower = smoother
     double smoothing_beta = 0.05;  ///< [tracking] smoothing_beta: One-Euro speed coefficient
+
+    bool operator==(const Tracking&) const = default;
   } tracking;
 
   struct Transfer {
     double alpha = 0.001;       ///< [transfer] alpha: eq. 9 weight of ||R - I||^2
     double pose_damping = 0.0;  ///< [transfer] pose_damping: 0 = follow head translation fully
+
+    bool operator==(const Transfer&) const = default;
   } transfer;
 
   struct Daemon {
     std::string log_level = "info";  ///< [daemon] log_level: trace | debug | info | warn | error
     std::string socket;              ///< [daemon] socket: empty = $XDG_RUNTIME_DIR/guise/control.sock
+
+    bool operator==(const Daemon&) const = default;
   } daemon;
+
+  bool operator==(const Config&) const = default;
 };
 
-/// \brief Parses TOML \p text (from \p origin, a path used in messages) over the defaults.
+/// \brief Checks every value of \p config against the rules the config file enforces (ranges,
+/// even output sizes, enum names), e.g. after command-line overrides were applied.
+///
+/// Messages name the key (`camera.fps`), what is expected and an example; there is no file
+/// position, so callers prefix where the value came from (`--fps`). All problems are reported,
+/// one per line.
+Result<void> validate(const Config& config);
+
+/// \brief Parses TOML \p text (from \p origin, a path used in messages) over the defaults. (from \p origin, a path used in messages) over the defaults.
 ///
 /// Unknown keys, wrongly typed and out-of-range values are errors that name
 /// `origin:line:column`, the key, what was expected and what to write instead.
 Result<Config> parse_config(std::string_view text, std::string_view origin);
 
+/// \brief Like parse_config(), but over \p base: keys absent from \p text keep their value
+/// in \p base (how drop-ins apply). Arrays such as output.sinks are replaced, not appended.
+Result<Config> apply_config(const Config& base, std::string_view text, std::string_view origin);
+
+/// \brief Every key the config file accepts, as `table.key`, in the order of the struct.
+std::vector<std::string> config_keys();
+
+/// \brief The drop-ins of \p file: the regular `*.toml` files in `FILE.d/` (for guise.toml:
+/// `guise.toml.d/`), sorted by name. An absent folder gives an empty list.
+Result<std::vector<std::filesystem::path>> config_dropins(const std::filesystem::path& file);
+
 /// \brief Loads the config: \p explicit_path if given (it must exist), otherwise the first
 /// of $XDG_CONFIG_HOME/guise/guise.toml (~/.config/...), /etc/guise/guise.toml, and
-/// finally the built-in defaults. \p loaded_from receives the file used (empty = defaults).
+/// finally the built-in defaults. The drop-ins of the chosen file (config_dropins()) are
+/// applied after it in name order, then the result is validate()d. \p loaded_from receives
+/// the file used (empty = defaults), \p dropins_loaded the drop-ins applied.
+///
+/// Errors: kNotFound for a missing explicit file, kIo for a file or folder that cannot be
+/// read, kInvalidArgument for bad content (each problem on its own line, `file:line:col: ...`).
 Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_path,
-                           std::filesystem::path* loaded_from = nullptr);
+                           std::filesystem::path* loaded_from = nullptr,
+                           std::vector<std::filesystem::path>* dropins_loaded = nullptr);
 
-/// \brief The files load_config() would look at, in order.
+/// \brief The files load_config() looks at when no explicit path is given, in order:
+/// $XDG_CONFIG_HOME/guise/guise.toml (if XDG_CONFIG_HOME is absolute, else
+/// $HOME/.config/guise/guise.toml), the install's sysconfdir if it is not /etc, /etc/guise/guise.toml.
 std::vector<std::filesystem::path> config_search_path();
 
 }  // namespace guise::config
