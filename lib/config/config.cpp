@@ -138,6 +138,12 @@ std::string unquote_hint(const toml::node& n, std::string_view key, std::string_
   return "write e.g. " + std::string(key) + " = " + std::string(example);
 }
 
+/// Accessor of one field for both `Config&` and `const Config&`.
+template <typename Section, typename T>
+auto member(Section Config::*section, T Section::*field) {
+  return [=](auto& c) -> auto& { return (c.*section).*field; };
+}
+
 template <typename Ref>
 Field number_field(std::string_view table, std::string_view key, Ref ref, NumberRule rule) {
   const double def = ref(defaults());
@@ -348,49 +354,58 @@ const std::vector<Field>& schema() {
     const NumberRule kFpsRange{1, 120, false};
     const NumberRule kUnit{0, 1, false};
     const NumberRule kPositive{0, std::numeric_limits<double>::infinity(), true};
+    const NumberRule kNonNegative{0, std::numeric_limits<double>::infinity(), false};
+    const auto camera = [](auto field) { return member(&Config::camera, field); };
+    const auto output = [](auto field) { return member(&Config::output, field); };
+    const auto render = [](auto field) { return member(&Config::render, field); };
+    using C = Config;
     std::vector<Field> f;
-    // clang-format off
-    f.push_back(string_field("camera", "source", [](auto& c) -> auto& { return c.camera.source; }, {}));
-    f.push_back(int_field("camera", "width", [](auto& c) -> auto& { return c.camera.width; }, kCaptureSize));
-    f.push_back(int_field("camera", "height", [](auto& c) -> auto& { return c.camera.height; }, kCaptureSize));
-    f.push_back(number_field("camera", "fps", [](auto& c) -> auto& { return c.camera.fps; }, kFpsRange));
-    f.push_back(enum_field("camera", "format", [](auto& c) -> auto& { return c.camera.format; },
+    f.push_back(string_field("camera", "source", camera(&C::Camera::source), {}));
+    f.push_back(int_field("camera", "width", camera(&C::Camera::width), kCaptureSize));
+    f.push_back(int_field("camera", "height", camera(&C::Camera::height), kCaptureSize));
+    f.push_back(number_field("camera", "fps", camera(&C::Camera::fps), kFpsRange));
+    f.push_back(enum_field("camera", "format", camera(&C::Camera::format),
                            {"auto", "yuyv", "mjpeg", "nv12"}));
-    f.push_back(number_field("camera", "stall_timeout", [](auto& c) -> auto& { return c.camera.stall_timeout; },
+    f.push_back(number_field("camera", "stall_timeout", camera(&C::Camera::stall_timeout),
                              NumberRule{0, 60, true}));
-    f.push_back(number_field("camera", "reopen_interval", [](auto& c) -> auto& { return c.camera.reopen_interval; },
+    f.push_back(number_field("camera", "reopen_interval", camera(&C::Camera::reopen_interval),
                              NumberRule{0, 3600, true}));
 
     f.push_back(sinks_field());
-    f.push_back(int_field("output", "width", [](auto& c) -> auto& { return c.output.width; }, kOutputSize));
-    f.push_back(int_field("output", "height", [](auto& c) -> auto& { return c.output.height; }, kOutputSize));
-    f.push_back(int_field("output", "fps", [](auto& c) -> auto& { return c.output.fps; }, kFps));
+    f.push_back(int_field("output", "width", output(&C::Output::width), kOutputSize));
+    f.push_back(int_field("output", "height", output(&C::Output::height), kOutputSize));
+    f.push_back(int_field("output", "fps", output(&C::Output::fps), kFps));
     f.push_back(output_format_field());
 
-    f.push_back(string_field("avatar", "name", [](auto& c) -> auto& { return c.avatar.name; }, check_avatar_name));
-    f.push_back(string_field("avatar", "directory", [](auto& c) -> auto& { return c.avatar.directory; }, {}));
+    f.push_back(string_field("avatar", "name", member(&C::avatar, &C::Avatar::name),
+                             check_avatar_name));
+    f.push_back(string_field("avatar", "directory", member(&C::avatar, &C::Avatar::directory),
+                             {}));
 
-    f.push_back(enum_field("render", "backend", [](auto& c) -> auto& { return c.render.backend; },
+    f.push_back(enum_field("render", "backend", render(&C::Render::backend),
                            {"auto", "gles", "cpu"}));
-    f.push_back(enum_field("render", "framing", [](auto& c) -> auto& { return c.render.framing; },
+    f.push_back(enum_field("render", "framing", render(&C::Render::framing),
                            {"portrait", "letterbox", "keep"}));
-    f.push_back(enum_field("render", "mouth", [](auto& c) -> auto& { return c.render.mouth; },
-                           {"user", "synthetic"}));
-    f.push_back(string_field("render", "background", [](auto& c) -> auto& { return c.render.background; },
+    f.push_back(enum_field("render", "mouth", render(&C::Render::mouth), {"user", "synthetic"}));
+    f.push_back(string_field("render", "background", render(&C::Render::background),
                              check_background));
-    f.push_back(number_field("render", "texture_weight", [](auto& c) -> auto& { return c.render.texture_weight; }, kUnit));
+    f.push_back(number_field("render", "texture_weight", render(&C::Render::texture_weight),
+                             kUnit));
 
-    f.push_back(number_field("tracking", "smoothing", [](auto& c) -> auto& { return c.tracking.smoothing; }, kPositive));
-    f.push_back(number_field("tracking", "smoothing_beta", [](auto& c) -> auto& { return c.tracking.smoothing_beta; },
-                             NumberRule{0, std::numeric_limits<double>::infinity(), false}));
+    f.push_back(number_field("tracking", "smoothing",
+                             member(&C::tracking, &C::Tracking::smoothing), kPositive));
+    f.push_back(number_field("tracking", "smoothing_beta",
+                             member(&C::tracking, &C::Tracking::smoothing_beta), kNonNegative));
 
-    f.push_back(number_field("transfer", "alpha", [](auto& c) -> auto& { return c.transfer.alpha; }, kUnit));
-    f.push_back(number_field("transfer", "pose_damping", [](auto& c) -> auto& { return c.transfer.pose_damping; }, kUnit));
+    f.push_back(number_field("transfer", "alpha", member(&C::transfer, &C::Transfer::alpha),
+                             kUnit));
+    f.push_back(number_field("transfer", "pose_damping",
+                             member(&C::transfer, &C::Transfer::pose_damping), kUnit));
 
-    f.push_back(enum_field("daemon", "log_level", [](auto& c) -> auto& { return c.daemon.log_level; },
+    f.push_back(enum_field("daemon", "log_level", member(&C::daemon, &C::Daemon::log_level),
                            {"trace", "debug", "info", "warn", "error", "critical", "off"}));
-    f.push_back(string_field("daemon", "socket", [](auto& c) -> auto& { return c.daemon.socket; }, check_socket));
-    // clang-format on
+    f.push_back(string_field("daemon", "socket", member(&C::daemon, &C::Daemon::socket),
+                             check_socket));
     return f;
   }();
   return kFields;
@@ -532,9 +547,8 @@ std::filesystem::path env_dir(const char* name) {
   return p.is_absolute() ? p : std::filesystem::path();
 }
 
-}  // namespace
-
-Result<Config> apply_config(const Config& base, std::string_view text, std::string_view origin) {
+Result<Config> apply_config_impl(const Config& base, std::string_view text,
+                                 std::string_view origin) {
   toml::table doc;
   try {
     doc = toml::parse(text, origin);
@@ -575,6 +589,24 @@ Result<Config> apply_config(const Config& base, std::string_view text, std::stri
   }
   if (!issues.empty()) return issues_error(std::move(issues));
   return config;
+}
+
+/// Runs \p fn, turning any exception (bad_alloc, a toml++ or filesystem error we did not
+/// foresee) into an error value: none may leave the module.
+template <typename Fn>
+auto guarded(std::string_view what, Fn&& fn) -> decltype(fn()) {
+  try {
+    return fn();
+  } catch (const std::exception& e) {
+    return make_error(Errc::kInternal, std::string(what) + ": " + e.what());
+  }
+}
+
+}  // namespace
+
+Result<Config> apply_config(const Config& base, std::string_view text, std::string_view origin) {
+  return guarded("reading config " + std::string(origin),
+                 [&] { return apply_config_impl(base, text, origin); });
 }
 
 Result<Config> parse_config(std::string_view text, std::string_view origin) {
@@ -635,19 +667,26 @@ Result<std::vector<std::filesystem::path>> config_dropins(const std::filesystem:
     return make_error(Errc::kIo, "cannot list drop-in folder " + dir.string() + ": " +
                                      ec.message() + "; check its permissions");
   }
-  for (const auto& entry : it) {
-    const auto& p = entry.path();
+  // Explicit increment(ec): the range-for form throws filesystem_error.
+  for (; it != std::filesystem::directory_iterator(); it.increment(ec)) {
+    const auto& p = it->path();
     std::error_code file_ec;
-    if (p.extension() == ".toml" && entry.is_regular_file(file_ec)) files.push_back(p);
+    if (p.extension() == ".toml" && it->is_regular_file(file_ec)) files.push_back(p);
+  }
+  if (ec) {
+    return make_error(Errc::kIo, "cannot list drop-in folder " + dir.string() + ": " +
+                                     ec.message() + "; check its permissions");
   }
   std::sort(files.begin(), files.end(),
             [](const auto& a, const auto& b) { return a.filename() < b.filename(); });
   return files;
 }
 
-Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_path,
-                           std::filesystem::path* loaded_from,
-                           std::vector<std::filesystem::path>* dropins_loaded) {
+namespace {
+
+Result<Config> load_config_impl(const std::optional<std::filesystem::path>& explicit_path,
+                                std::filesystem::path* loaded_from,
+                                std::vector<std::filesystem::path>* dropins_loaded) {
   if (loaded_from) loaded_from->clear();
   if (dropins_loaded) dropins_loaded->clear();
 
@@ -697,6 +736,15 @@ Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_
   if (loaded_from) *loaded_from = chosen;
   if (dropins_loaded) *dropins_loaded = *dropins;
   return config;
+}
+
+}  // namespace
+
+Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_path,
+                           std::filesystem::path* loaded_from,
+                           std::vector<std::filesystem::path>* dropins_loaded) {
+  return guarded("loading config",
+                 [&] { return load_config_impl(explicit_path, loaded_from, dropins_loaded); });
 }
 
 }  // namespace guise::config

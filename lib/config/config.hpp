@@ -87,7 +87,7 @@ struct Config {
 /// one per line.
 Result<void> validate(const Config& config);
 
-/// \brief Parses TOML \p text (from \p origin, a path used in messages) over the defaults. (from \p origin, a path used in messages) over the defaults.
+/// \brief Parses TOML \p text (from \p origin, a path used in messages) over the defaults.
 ///
 /// Unknown keys, wrongly typed and out-of-range values are errors that name
 /// `origin:line:column`, the key, what was expected and what to write instead.
@@ -118,7 +118,8 @@ Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_
 
 /// \brief The files load_config() looks at when no explicit path is given, in order:
 /// $XDG_CONFIG_HOME/guise/guise.toml (if XDG_CONFIG_HOME is absolute, else
-/// $HOME/.config/guise/guise.toml), the install's sysconfdir if it is not /etc, /etc/guise/guise.toml.
+/// $HOME/.config/guise/guise.toml), SYSCONFDIR/guise/guise.toml if the install's sysconfdir
+/// is not /etc, then /etc/guise/guise.toml.
 std::vector<std::filesystem::path> config_search_path();
 
 }  // namespace guise::config

@@ -20,7 +20,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-using ::testing::Not;
 
 constexpr const char* kOrigin = "/tmp/t.toml";
 
@@ -106,7 +105,8 @@ TEST(Config, ShippedFileUncommentedYieldsExactlyTheDefaults) {
 
 TEST(Config, ShippedFileSetsEveryKeyInItsTable) {
   // With the test above this pins every key's default in the file to the struct's.
-  const std::string text = uncomment_assignments(read_text(test::source_dir() / "config/guise.toml"));
+  const std::string text =
+      uncomment_assignments(read_text(test::source_dir() / "config/guise.toml"));
   std::istringstream lines(text);
   std::string line, table;
   std::set<std::string> seen;
@@ -453,7 +453,8 @@ TEST(LoadConfig, BrokenFileOnTheSearchPathIsReportedNotSkipped) {
   write_text(dir / "guise/guise.toml", "[camera]\nfps = 500\n");
   auto r = load_config(std::nullopt);
   ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.error().message, HasSubstr((dir / "guise/guise.toml").string() + ":2:7: camera.fps"));
+  EXPECT_THAT(r.error().message,
+              HasSubstr((dir / "guise/guise.toml").string() + ":2:7: camera.fps"));
 }
 
 // --- drop-ins -------------------------------------------------------------------------
