@@ -472,6 +472,8 @@ std::string unknown_table_message(std::string_view name, const toml::node& value
              join(views, " or ") + " (or write " + std::string(owners[0]) + "." +
              std::string(name) + " = ...)";
     }
+    return "unknown key " + std::string(name) + " outside any table; keys go below a table " +
+           "header, and the tables are " + join(tables, ", ");
   }
   std::string msg = "unknown table [" + std::string(name) + "]";
   if (auto near = closest_match(name, tables)) {

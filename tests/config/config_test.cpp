@@ -231,6 +231,9 @@ TEST(ConfigErrors, TopLevelKeyIsToldWhichTableToGoIn) {
   const std::string msg = error_of("fps = 30\n");
   EXPECT_THAT(msg, HasSubstr("/tmp/t.toml:1:1: key fps is outside any table; move it under "
                              "[camera] or [output]"));
+  EXPECT_THAT(error_of("colour = 1\n"),
+              HasSubstr("/tmp/t.toml:1:1: unknown key colour outside any table; keys go below a "
+                        "table header, and the tables are camera, output"));
 }
 
 TEST(ConfigErrors, TableWrittenAsValue) {
