@@ -4,7 +4,11 @@
 #include <time.h>
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+
+#include <fmt/ranges.h>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -65,6 +69,7 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   auto pipeline = pipeline::Pipeline::create(settings);
   if (!pipeline) return pipeline.error();
   e->pipeline_ = std::move(*pipeline);
+  e->avatar_name_ = e->pipeline_->avatar_name();
 
   io::CaptureRequest request{c.camera.width, c.camera.height, c.camera.fps,
                              capture_format(c.camera.format)};
@@ -109,9 +114,11 @@ void Engine::set_camera_ok(bool ok, const std::string& why) {
   if (camera_ok_.exchange(ok) == ok) return;
   if (ok) {
     spdlog::info("camera: receiving frames");
+    emit("camera-found", {{"source", options_.source}});
   } else {
     counters_.stalls.fetch_add(1);
     spdlog::warn("camera: {}; showing the neutral avatar", why);
+    emit("camera-lost", {{"source", options_.source}, {"reason", why}});
   }
 }
 
@@ -184,23 +191,21 @@ void Engine::process_loop() {
   bool showing_neutral = true;
   while (!stop_.load()) {
     {
-      std::optional<std::string> ref;
+      std::optional<avatar::Avatar> next;
       {
         std::lock_guard lock(pending_mutex_);
-        ref.swap(pending_avatar_);
+        next.swap(pending_avatar_);
       }
-      if (ref) {
-        if (auto r = pipeline_->use_avatar(*ref); r) {
-          spdlog::info("avatar: now {}", pipeline_->avatar_name());
-          showing_neutral = false;  // re-render the neutral pose with the new avatar
-        } else {
-          spdlog::error("avatar: {}; keeping {}", r.error().message, pipeline_->avatar_name());
-        }
+      if (next) {
+        pipeline_->use_avatar(std::move(*next));
+        switch_sequence_.store(pipeline_->next_sequence());
+        spdlog::info("avatar: now {}", pipeline_->avatar_name());
+        if (auto f = pipeline_->rerender()) output_slot_.put(std::move(*f));
       }
     }
     processing_camera_.store(true);
     auto camera = camera_slot_.take(kProcessTimeout);
-    if (camera && camera_ok_.load()) {
+    if (camera && camera_ok_.load() && !paused_.load()) {
       auto out = pipeline_->process(*camera);
       last_latency_ns_.store(monotonic_now_ns() - camera->timestamp());
       camera.reset();
@@ -214,7 +219,7 @@ void Engine::process_loop() {
     }
     camera.reset();
     processing_camera_.store(false);
-    if (!camera_ok_.load() && !showing_neutral) {
+    if ((!camera_ok_.load() || paused_.load()) && !showing_neutral) {
       if (auto n = pipeline_->neutral()) {
         output_slot_.put(std::move(*n));
         showing_neutral = true;
@@ -236,6 +241,10 @@ void Engine::output_loop() {
     if (frame) {
       if (frame->sequence() == last_sequence) counters_.repeated.fetch_add(1);
       last_sequence = frame->sequence();
+      const TimestampNs requested = switch_requested_ns_.load();
+      const bool switch_done = requested != 0 && switch_sequence_.load() != 0 &&
+                               frame->sequence() >= switch_sequence_.load();
+      std::lock_guard sinks_lock(sinks_mutex_);
       for (std::size_t i = 0; i < sinks_.size(); ++i) {
         if (auto r = sinks_[i]->write(*frame); !r) {
           counters_.sink_errors.fetch_add(1);
@@ -247,6 +256,17 @@ void Engine::output_loop() {
         }
       }
       const TimestampNs now = monotonic_now_ns();
+      if (switch_done && switch_requested_ns_.exchange(0) != 0) {
+        const double ms = static_cast<double>(now - requested) / 1e6;
+        last_switch_ms_.store(ms);
+        switch_sequence_.store(0);
+        std::string name;
+        {
+          std::lock_guard lock(pending_mutex_);
+          name = avatar_name_;
+        }
+        emit("avatar-changed", {{"avatar", name}, {"switch_ms", ms}});
+      }
       if (first_out_ns_.load() == 0) first_out_ns_.store(now);
       last_out_ns_.store(now);
       const std::uint64_t n = counters_.frames_out.fetch_add(1) + 1;
@@ -274,25 +294,174 @@ void Engine::output_loop() {
 }
 
 void Engine::apply_config(const config::Config& config) {
-  if (config.avatar.name != options_.config.avatar.name) {
+  std::string current;
+  {
     std::lock_guard lock(pending_mutex_);
-    pending_avatar_ = config.avatar.name;
+    current = options_.config.avatar.name;
+  }
+  if (config.avatar.name != current) {
+    if (auto r = use_avatar(config.avatar.name); !r) {
+      spdlog::error("reload: {}; keeping {}", r.error().message, current);
+    }
   }
   spdlog::set_level(spdlog::level::from_str(config.daemon.log_level));
+  std::lock_guard lock(pending_mutex_);
   const auto& o = options_.config;
   if (config.output.width != o.output.width || config.output.height != o.output.height ||
       config.output.fps != o.output.fps || config.output.format != o.output.format ||
       config.camera.source != o.camera.source || config.output.sinks != o.output.sinks) {
     spdlog::warn("reload: camera and output settings take effect at the next restart");
   }
-  options_.config.avatar = config.avatar;
   options_.config.daemon.log_level = config.daemon.log_level;
+  options_.config.tracking = config.tracking;
+  options_.config.transfer = config.transfer;
+  options_.config.render.mouth = config.render.mouth;
+  options_.config.render.texture_weight = config.render.texture_weight;
+}
+
+Result<void> Engine::set_preview(bool on) {
+  std::lock_guard lock(sinks_mutex_);
+  auto it = std::find_if(sinks_.begin(), sinks_.end(),
+                         [](const auto& s) { return s->description().rfind("preview", 0) == 0; });
+  if (!on) {
+    if (it == sinks_.end()) return {};
+    sink_failed_.erase(sink_failed_.begin() + (it - sinks_.begin()));
+    sinks_.erase(it);
+    spdlog::info("preview: closed");
+    return {};
+  }
+  if (it != sinks_.end()) return {};
+  const auto& o = options_.config.output;
+  auto sink = io::open_sink("preview", {o.width, o.height, o.fps, o.format});
+  if (!sink) return sink.error();
+  sinks_.push_back(std::move(*sink));
+  sink_failed_.push_back(false);
+  spdlog::info("preview: open");
+  return {};
+}
+
+Result<void> Engine::use_avatar(const std::string& ref) {
+  auto loaded = pipeline_->load(ref);  // reads only immutable settings: safe off-thread
+  if (!loaded) return loaded.error();
+  {
+    std::lock_guard lock(pending_mutex_);
+    avatar_name_ = loaded->name;
+    options_.config.avatar.name = ref;
+    pending_avatar_ = std::move(*loaded);
+  }
+  switch_sequence_.store(0);
+  switch_requested_ns_.store(monotonic_now_ns());
+  camera_slot_.wake();  // the processing thread switches now, not at its next timeout
+  return {};
+}
+
+void Engine::set_paused(bool paused) {
+  if (paused_.exchange(paused) == paused) return;
+  spdlog::info(paused ? "paused: holding the neutral avatar" : "resumed: following the camera");
+  emit(paused ? "paused" : "resumed", nlohmann::json::object());
+  camera_slot_.wake();
+}
+
+namespace {
+// Live settings: key -> the config field it changes. Values are strings on the wire.
+struct LiveKey {
+  const char* key;
+  std::string (*get)(const config::Config&);
+  void (*set)(config::Config&, double number, const std::string& text);
+  bool numeric;
+};
+const LiveKey kLiveKeys[] = {
+    {"alpha", [](const config::Config& c) { return fmt::format("{}", c.transfer.alpha); },
+     [](config::Config& c, double v, const std::string&) { c.transfer.alpha = v; }, true},
+    {"background", [](const config::Config& c) { return c.render.background; },
+     [](config::Config& c, double, const std::string& t) { c.render.background = t; }, false},
+    {"log_level", [](const config::Config& c) { return c.daemon.log_level; },
+     [](config::Config& c, double, const std::string& t) { c.daemon.log_level = t; }, false},
+    {"mouth", [](const config::Config& c) { return c.render.mouth; },
+     [](config::Config& c, double, const std::string& t) { c.render.mouth = t; }, false},
+    {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); },
+     [](config::Config& c, double v, const std::string&) { c.transfer.pose_damping = v; }, true},
+    {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); },
+     [](config::Config& c, double v, const std::string&) { c.tracking.smoothing = v; }, true},
+    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); },
+     [](config::Config& c, double v, const std::string&) { c.render.texture_weight = v; }, true},
+};
+const LiveKey* find_live_key(const std::string& key) {
+  for (const auto& k : kLiveKeys) {
+    if (key == k.key) return &k;
+  }
+  return nullptr;
+}
+}  // namespace
+
+const std::vector<std::string>& Engine::live_setting_keys() {
+  static const std::vector<std::string> keys = [] {
+    std::vector<std::string> v;
+    for (const auto& k : kLiveKeys) v.emplace_back(k.key);
+    return v;
+  }();
+  return keys;
+}
+
+Result<std::string> Engine::get_setting(const std::string& key) const {
+  const LiveKey* k = find_live_key(key);
+  if (!k) {
+    return make_error(Errc::kNotFound, fmt::format("no live setting '{}'; live settings: {}", key,
+                                                   fmt::join(live_setting_keys(), ", ")));
+  }
+  std::lock_guard lock(pending_mutex_);
+  return k->get(options_.config);
+}
+
+Result<void> Engine::set_setting(const std::string& key, const std::string& value) {
+  const LiveKey* k = find_live_key(key);
+  if (!k) {
+    return make_error(Errc::kNotFound, fmt::format("no live setting '{}'; live settings: {}", key,
+                                                   fmt::join(live_setting_keys(), ", ")));
+  }
+  double number = 0;
+  if (k->numeric) {
+    char* end = nullptr;
+    number = std::strtod(value.c_str(), &end);
+    if (value.empty() || *end != '\0' || !std::isfinite(number)) {
+      return make_error(Errc::kInvalidArgument, fmt::format("{}: '{}' is not a number", key, value));
+    }
+  }
+  std::lock_guard lock(pending_mutex_);
+  config::Config candidate = options_.config;
+  k->set(candidate, number, value);
+  if (auto v = config::validate(candidate); !v) return v.error();
+  options_.config = std::move(candidate);
+  if (key == "log_level") spdlog::set_level(spdlog::level::from_str(value));
+  spdlog::info("set {} = {}", key, value);
+  return {};
+}
+
+nlohmann::json Engine::status_json() const {
+  nlohmann::json j = stats_json();
+  j["paused"] = paused_.load();
+  j["camera"] = camera_ok_.load() ? "ok" : "waiting";
+  j["source"] = options_.source;
+  j["sinks"] = options_.sinks;
+  j["renderer"] = "cpu-neutral";
+  j["tracking"] = "unavailable";
+  j["last_switch_ms"] = last_switch_ms_.load();
+  {
+    std::lock_guard lock(pending_mutex_);
+    j["avatar"] = avatar_name_;
+  }
+  return j;
 }
 
 std::string Engine::status_line() const {
   const double up = static_cast<double>(monotonic_now_ns() - started_ns_) / kNsPerSec;
+  std::string name;
+  {
+    std::lock_guard lock(pending_mutex_);
+    name = avatar_name_;
+  }
   return fmt::format("{} | camera {} | out {} frames ({} repeated) | in {} ({} dropped) | up {:.0f} s",
-                     pipeline_->avatar_name(), camera_ok_.load() ? "ok" : "waiting",
+                     name, paused_.load() ? "paused" : camera_ok_.load() ? "ok" : "waiting",
                      counters_.frames_out.load(), counters_.repeated.load(),
                      counters_.frames_in.load(), counters_.dropped_in.load(), up);
 }
@@ -314,7 +483,6 @@ nlohmann::json Engine::stats_json() const {
       {"output_fps", out > 1 && span > 0 ? static_cast<double>(out - 1) / span : 0.0},
       {"configured_fps", options_.config.output.fps},
       {"latency_ms", static_cast<double>(last_latency_ns_.load()) / 1e6},
-      {"avatar", pipeline_->avatar_name()},
       {"uptime_s", static_cast<double>(monotonic_now_ns() - started_ns_) / kNsPerSec},
   };
 }

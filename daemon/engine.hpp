@@ -1,6 +1,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -68,6 +69,24 @@ class Engine {
   /// \brief Applies a reloaded config: what can change live changes; the rest is logged.
   void apply_config(const config::Config& config);
 
+  /// \brief Receives events (camera-lost, avatar-changed, ...) from any engine thread.
+  using EventFn = std::function<void(std::string_view event, const nlohmann::json& data)>;
+  void set_event_sink(EventFn fn) { events_ = std::move(fn); }  ///< before start()
+
+  /// \brief Loads \p ref on the caller's thread and hands it to the processing thread,
+  /// which switches between two frames. On error the current avatar stays.
+  Result<void> use_avatar(const std::string& ref);
+  /// \brief Pause holds the neutral avatar and ignores the camera; resume follows it again.
+  void set_paused(bool paused);
+  bool paused() const { return paused_.load(); }
+  /// \brief Live settings (docs/ipc.md lists the keys).
+  Result<std::string> get_setting(const std::string& key) const;
+  Result<void> set_setting(const std::string& key, const std::string& value);
+  static const std::vector<std::string>& live_setting_keys();
+  nlohmann::json status_json() const;
+  /// \brief Opens or closes the preview window sink (any thread).
+  Result<void> set_preview(bool on);
+
   const Counters& counters() const { return counters_; }
   std::string status_line() const;
   nlohmann::json stats_json() const;
@@ -82,6 +101,7 @@ class Engine {
   Options options_;
   std::unique_ptr<pipeline::Pipeline> pipeline_;
   std::unique_ptr<io::Source> source_;
+  std::mutex sinks_mutex_;  ///< the output thread writes under it; set_preview() edits
   std::vector<std::unique_ptr<io::Sink>> sinks_;
   std::vector<bool> sink_failed_;
 
@@ -99,8 +119,17 @@ class Engine {
   std::atomic<TimestampNs> first_out_ns_{0};
   std::atomic<TimestampNs> last_out_ns_{0};
   std::atomic<TimestampNs> last_latency_ns_{0};
-  std::mutex pending_mutex_;
-  std::optional<std::string> pending_avatar_;
+  void emit(std::string_view event, const nlohmann::json& data) const {
+    if (events_) events_(event, data);
+  }
+  EventFn events_;
+  mutable std::mutex pending_mutex_;      ///< guards pending_avatar_ and options_.config
+  std::optional<avatar::Avatar> pending_avatar_;
+  std::atomic<bool> paused_{false};
+  std::atomic<TimestampNs> switch_requested_ns_{0};
+  std::atomic<std::uint64_t> switch_sequence_{0};
+  std::atomic<double> last_switch_ms_{0};
+  std::string avatar_name_;               ///< for status, guarded by pending_mutex_
   std::thread capture_, process_, output_;
 };
 

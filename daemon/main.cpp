@@ -4,6 +4,8 @@
 #include <systemd/sd-daemon.h>
 
 #include <cstdio>
+#include <mutex>
+#include <thread>
 #include <fstream>
 #include <optional>
 #include <regex>
@@ -15,6 +17,9 @@
 #include <spdlog/spdlog.h>
 
 #include "config/config.hpp"
+#include "control.hpp"
+#include "avatar/load.hpp"
+#include "ipc/server.hpp"
 #include "core/log.hpp"
 #include "engine.hpp"
 #include "io/devices.hpp"
@@ -75,7 +80,7 @@ int main(int argc, char** argv) {
   CLI::App app{"guised - the guise anonymising virtual camera daemon.\n"
                "Reads the camera, tracks the face, animates the avatar and writes it to a "
                "v4l2loopback device (or a y4m file). Camera pixels never reach the output."};
-  std::optional<std::string> config_path, avatar, size, format, log_level, stats_path;
+  std::optional<std::string> config_path, avatar, size, format, log_level, stats_path, socket;
   std::optional<int> fps;
   std::string source;
   std::vector<std::string> sinks;
@@ -94,6 +99,7 @@ int main(int argc, char** argv) {
   app.add_option("--format", format, "output pixel format: yuyv | i420");
   app.add_option("--log-level", log_level, "trace | debug | info | warn | error");
   app.add_option("--stats", stats_path, "write counters as JSON to this file at exit");
+  app.add_option("--socket", socket, "control socket (default: $XDG_RUNTIME_DIR/guise/control.sock)");
   app.set_version_flag("--version", std::string("guised ") + GUISE_VERSION);
   try {
     app.parse(argc, argv);
@@ -142,8 +148,51 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
+  // The control socket first: a second daemon must refuse before touching any device.
+  const std::filesystem::path socket_path =
+      socket ? std::filesystem::path(*socket)
+             : cfg.daemon.socket.empty() ? guise::ipc::default_socket_path()
+                                         : std::filesystem::path(cfg.daemon.socket);
+  guise::ipc::Handler handler;  // set once the engine exists
+  std::mutex handler_mutex;
+  auto server = guise::ipc::Server::create(
+      socket_path,
+      [&](const guise::ipc::Request& r) -> guise::Result<nlohmann::json> {
+        std::lock_guard lock(handler_mutex);
+        if (!handler) return guise::make_error(Errc::kBusy, "guised is starting");
+        return handler(r);
+      },
+      GUISE_VERSION);
+  if (!server) return fail(server.error());
+
   auto engine = guise::daemon::Engine::create({cfg, source, sinks, frames});
   if (!engine) return fail(engine.error());
+
+  // Reload, from SIGHUP or the `reload` command: a bad file keeps the running config.
+  std::mutex reload_mutex;
+  auto reload = [&]() -> guise::Result<std::string> {
+    std::lock_guard lock(reload_mutex);
+    std::filesystem::path from;
+    auto reloaded = config::load_config(explicit_config, &from);
+    if (!reloaded) return reloaded.error();
+    (*engine)->apply_config(*reloaded);
+    const std::string where = from.empty() ? "built-in defaults" : from.string();
+    spdlog::info("reloaded {}", where);
+    (*server)->post_event("config-reloaded", {{"config", where}});
+    return where;
+  };
+  const std::filesystem::path avatar_dir = cfg.avatar.directory.empty()
+                                               ? guise::avatar::default_avatar_dir()
+                                               : std::filesystem::path(cfg.avatar.directory);
+  (*engine)->set_event_sink([&](std::string_view event, const nlohmann::json& data) {
+    (*server)->post_event(event, data);
+  });
+  {
+    std::lock_guard lock(handler_mutex);
+    handler = guise::daemon::make_control_handler(**engine, avatar_dir, reload);
+  }
+  std::thread control([&] { (*server)->run(); });
+  spdlog::info("control: {}", socket_path.string());
   (*engine)->start();
 
   bool notified_ready = false;
@@ -162,21 +211,20 @@ int main(int argc, char** argv) {
     }
     if (sig == SIGHUP) {
       sd_notify(0, "RELOADING=1");
-      auto reloaded = config::load_config(explicit_config, &loaded_from);
-      if (reloaded && config::validate(*reloaded)) {
-        (*engine)->apply_config(*reloaded);
-        spdlog::info("reloaded {}", loaded_from.empty() ? "built-in defaults" : loaded_from.string());
-      } else if (!reloaded) {
-        spdlog::error("reload failed, keeping the running config: {}", reloaded.error().message);
-      } else {
-        spdlog::error("reload failed, keeping the running config: {}",
-                      config::validate(*reloaded).error().message);
+      if (auto r = reload(); !r) {
+        spdlog::error("reload failed, keeping the running config: {}", r.error().message);
       }
       sd_notify(0, "READY=1");
     }
   }
   (*engine)->request_stop();
   (*engine)->join();
+  (*server)->stop();
+  control.join();
+  {
+    std::lock_guard lock(handler_mutex);
+    handler = nullptr;
+  }
   const auto stats = (*engine)->stats_json();
   spdlog::info("stopped: {}", (*engine)->status_line());
   if (stats_path && !write_stats(*stats_path, stats)) {

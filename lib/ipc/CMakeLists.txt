@@ -1,1 +1,1 @@
-guise_stage(ipc PUBLIC guise_core nlohmann_json::nlohmann_json)
+guise_stage(ipc PUBLIC guise_core guise_io nlohmann_json::nlohmann_json)

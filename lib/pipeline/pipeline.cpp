@@ -30,12 +30,20 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   return p;
 }
 
+Result<avatar::Avatar> Pipeline::load(std::string_view ref) const {
+  return avatar::load_avatar(ref, settings_.avatar_dir);
+}
+
 Result<void> Pipeline::use_avatar(std::string_view ref) {
-  auto loaded = avatar::load_avatar(ref, settings_.avatar_dir);
+  auto loaded = load(ref);
   if (!loaded) return loaded.error();
-  avatar_ = std::move(*loaded);
-  neutral_.set_avatar(avatar_);
+  use_avatar(std::move(*loaded));
   return {};
+}
+
+void Pipeline::use_avatar(avatar::Avatar avatar) {
+  avatar_ = std::move(avatar);
+  neutral_.set_avatar(avatar_);
 }
 
 Result<RenderedFrame> Pipeline::acquire(std::uint64_t sequence, TimestampNs timestamp) {
@@ -53,6 +61,11 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
   if (!out) return out;
   neutral_.render(*out);
   return out;
+}
+
+Result<RenderedFrame> Pipeline::rerender() {
+  // The avatar holds its neutral pose until tracking drives it (see process()).
+  return neutral();
 }
 
 Result<RenderedFrame> Pipeline::neutral() {

@@ -40,10 +40,19 @@ class Pipeline {
   Result<RenderedFrame> process(const CameraFrame& camera);
   /// \brief The avatar in its neutral pose (no face yet, face lost, camera stalled).
   Result<RenderedFrame> neutral();
+  /// \brief The last rendered state again, with the current avatar (after a switch, so the
+  /// new avatar shows at the next output tick rather than after the next camera frame).
+  Result<RenderedFrame> rerender();
   /// \brief Switches avatar; on error the current avatar stays in use.
   Result<void> use_avatar(std::string_view ref);
+  /// \brief Switches to an avatar loaded elsewhere (the daemon loads it off the frame path).
+  void use_avatar(avatar::Avatar avatar);
+  /// \brief Loads an avatar reference the way use_avatar() would, without switching.
+  Result<avatar::Avatar> load(std::string_view ref) const;
   const std::string& avatar_name() const { return avatar_.name; }
   const Settings& settings() const { return settings_; }
+  /// \brief The sequence number the next rendered frame will carry.
+  std::uint64_t next_sequence() const { return sequence_; }
 
  private:
   explicit Pipeline(const Settings& settings);
