@@ -105,6 +105,7 @@ int run_subscribe(const CommonArgs& c, long count) {
     std::fprintf(stderr, "guisectl: subscribe failed\n");
     return kExitDaemonError;
   }
+  std::fprintf(stderr, "guisectl: subscribed to %s\n", socket_path(c).c_str());
   for (long n = 0; count <= 0 || n < count; ++n) {
     auto e = client->next_event(std::chrono::hours(24 * 365));
     if (!e) {
