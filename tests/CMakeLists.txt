@@ -39,3 +39,7 @@ foreach(t ${cli_tests})
   set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
                        TIMEOUT 300)
 endforeach()
+
+# The protocol fuzzer (clang, libFuzzer, ASan+UBSan), bounded iterations.
+add_test(NAME fuzz.protocol COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_protocol_fuzz.sh)
+set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" TIMEOUT 600)
