@@ -51,3 +51,5 @@ install(FILES config/modules-load-guise.conf DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RENAME guise.conf)
 install(FILES systemd/guised.service DESTINATION ${CMAKE_INSTALL_LIBDIR}/systemd/user)
 install(FILES docs/man/guised.1 docs/man/guisectl.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+install(FILES config/guisectl.bash-completion DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
+        RENAME guisectl)
