@@ -28,6 +28,11 @@ expect_error "unknown avatar" "avatar 'nobody' not found" --avatar nobody --sour
   --sink "y4m:$T/a.y4m"
 expect_error "missing explicit config" "nonexistent.toml" --config "$T/nonexistent.toml" \
   --source "replay:$CLIP" --sink "y4m:$T/a.y4m"
+printf '[camera]\nfps = 30\nfsp = 2\n[output]\nwidth = "wide"\n' >"$T/bad.toml"
+expect_error "unknown config key: file:line and a suggestion" "bad.toml:3:1: unknown key camera.fsp; did you mean camera.fps?" \
+  --config "$T/bad.toml" --source "replay:$CLIP" --sink "y4m:$T/a.y4m"
+expect_error "wrongly typed config value: file:line" "bad.toml:5:9: output.width" \
+  --config "$T/bad.toml" --source "replay:$CLIP" --sink "y4m:$T/a.y4m"
 check "no output file was left by any failed start" test ! -e "$T/a.y4m" -a ! -e "$T/a.y4m.partial"
 if [ -z "$(ls /dev/video* 2>/dev/null)" ]; then
   expect_error "no camera and no --source" "no camera found" --sink "y4m:$T/a.y4m"
