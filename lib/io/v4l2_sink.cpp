@@ -102,7 +102,11 @@ Result<std::unique_ptr<V4l2Sink>> V4l2Sink::open(const std::string& target,
     return make_error(Errc::kBusy,
                       fmt::format("'{}' ({}) is a v4l2loopback device that another program is "
                                   "already feeding (it offers only capture now); stop that "
-                                  "program (another guised?) or use another device",
+                                  "program (another guised? ffmpeg?) or use another device. If "
+                                  "nothing feeds it, a producer that wrote without streaming "
+                                  "left it so (v4l2loopback 0.12): reload the module "
+                                  "(sudo modprobe -r v4l2loopback; sudo modprobe v4l2loopback "
+                                  "exclusive_caps=1 card_label=guise)",
                                   path, caps->card));
   }
 
@@ -145,6 +149,15 @@ Result<std::unique_ptr<V4l2Sink>> V4l2Sink::open(const std::string& target,
   parm.parm.output.timeperframe = {1, static_cast<std::uint32_t>(format.fps)};
   if (v4l2::xioctl(fd->get(), VIDIOC_S_PARM, &parm) != 0) {
     spdlog::debug("{}: VIDIOC_S_PARM {} fps: {}", path, format.fps, v4l2::errno_string(errno));
+  }
+
+  // v4l2loopback 0.12 counts an opener as the producer only after STREAMON on the output
+  // queue; one that just write()s leaves the device stuck in capture-only mode when it
+  // closes, and a restarted guised could not open it again. STREAMON also makes the device
+  // a camera right away, before the first frame.
+  int type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
+  if (v4l2::xioctl(fd->get(), VIDIOC_STREAMON, &type) != 0) {
+    spdlog::debug("{}: VIDIOC_STREAMON (output): {}", path, v4l2::errno_string(errno));
   }
 
   std::unique_ptr<V4l2Sink> sink(new V4l2Sink());

@@ -182,6 +182,17 @@ INSTANTIATE_TEST_SUITE_P(Formats, V4l2SinkLoopback,
                          ::testing::Values(PixelFormat::kYuyv, PixelFormat::kI420),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 
+TEST(V4l2SinkLoopbackRules, SinkCanBeOpenedAgainAfterItClosed) {
+  auto dev = idle_loopback();
+  if (!dev) GTEST_SKIP() << "no idle v4l2loopback device (set GUISE_TEST_LOOPBACK_OUT)";
+  BufferPool pool(320, 240, CV_8UC3, 1);
+  for (int round = 0; round < 2; ++round) {  // a daemon restart
+    auto sink = V4l2Sink::open(*dev, fmt(320, 240));
+    ASSERT_TRUE(sink.ok()) << "round " << round << ": " << sink.error().message;
+    EXPECT_TRUE((*sink)->write(solid_frame(pool, cv::Scalar(0, 0, 0), 0)).ok());
+  }
+}
+
 TEST(V4l2SinkLoopbackRules, IdleExclusiveLoopbackIsNotACamera) {
   auto dev = idle_loopback();
   if (!dev) GTEST_SKIP() << "no idle v4l2loopback device (set GUISE_TEST_LOOPBACK_OUT)";
