@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 
 #include <fmt/format.h>
 
@@ -71,7 +72,46 @@ int clamp_step(int v, int lo, int hi, int step) {
   return v;
 }
 
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
 }  // namespace
+
+std::optional<std::string> find_by_card(std::span<const DeviceCaps> devices,
+                                        const std::string& name) {
+  const std::string want = lower(name);
+  const auto exact = [&](const DeviceCaps& d) { return d.card == name; };
+  const auto caseless = [&](const DeviceCaps& d) { return lower(d.card) == want; };
+  const auto part = [&](const DeviceCaps& d) {
+    return !want.empty() && lower(d.card).find(want) != std::string::npos;
+  };
+  for (const bool need_capture : {true, false}) {
+    for (const auto& match : {std::function<bool(const DeviceCaps&)>(exact), {caseless}, {part}}) {
+      for (const auto& d : devices) {
+        if ((!need_capture || d.capture()) && match(d)) return d.path;
+      }
+    }
+  }
+  return std::nullopt;
+}
+
+std::optional<std::string> pick_reopen_device(std::span<const DeviceCaps> devices,
+                                              const std::string& card,
+                                              const std::string& bus_info,
+                                              const std::string& old_path) {
+  for (const auto& d : devices) {
+    if (d.capture() && d.card == card && d.bus_info == bus_info) return d.path;
+  }
+  for (const auto& d : devices) {
+    if (d.capture() && d.card == card) return d.path;
+  }
+  for (const auto& d : devices) {
+    if (d.capture() && d.path == old_path) return d.path;
+  }
+  return std::nullopt;
+}
 
 bool DeviceCaps::capture() const { return (device_caps & V4L2_CAP_VIDEO_CAPTURE) != 0; }
 bool DeviceCaps::capture_mplane() const {

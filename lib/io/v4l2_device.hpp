@@ -1,6 +1,8 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -57,6 +59,20 @@ std::string describe_cameras();
 /// ENUM_FRAMEINTERVALS). Stepwise ranges contribute their ends and \p hint clamped into
 /// them, so negotiate_capture() can pick the request when the device allows it.
 std::vector<OfferedMode> enumerate_modes(int fd, const CaptureRequest& hint);
+
+/// \brief The node whose card matches \p name: exact, then case-insensitive, then a
+/// case-insensitive substring; capture nodes before others (a UVC camera's metadata node
+/// has the same card). Pure.
+std::optional<std::string> find_by_card(std::span<const DeviceCaps> devices,
+                                        const std::string& name);
+
+/// \brief Where a lost camera is now: the capture node with the same card and bus, else
+/// the same card (it may come back as another /dev/videoN), else \p old_path if it is a
+/// capture node again. Pure.
+std::optional<std::string> pick_reopen_device(std::span<const DeviceCaps> devices,
+                                              const std::string& card,
+                                              const std::string& bus_info,
+                                              const std::string& old_path);
 
 /// \brief strerror() of \p err as a std::string.
 std::string errno_string(int err);

@@ -27,34 +27,6 @@ constexpr TimestampNs kCopiedTimestampWindowNs = 5'000'000'000;
 
 bool is_unplug(int err) { return err == ENODEV || err == EIO || err == ENXIO; }
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
-
-// Card-name lookup: exact, then case-insensitive, then case-insensitive substring. Capture
-// nodes win over others so "HD Webcam" picks the video node, not its metadata node.
-std::optional<std::string> find_by_card(const std::vector<v4l2::DeviceCaps>& devices,
-                                        const std::string& name) {
-  const std::string want = lower(name);
-  for (int pass = 0; pass < 2; ++pass) {
-    const bool need_capture = pass == 0;
-    for (const auto& d : devices) {
-      if (need_capture && !d.capture()) continue;
-      if (d.card == name) return d.path;
-    }
-    for (const auto& d : devices) {
-      if (need_capture && !d.capture()) continue;
-      if (lower(d.card) == want) return d.path;
-    }
-    for (const auto& d : devices) {
-      if (need_capture && !d.capture()) continue;
-      if (lower(d.card).find(want) != std::string::npos) return d.path;
-    }
-  }
-  return std::nullopt;
-}
-
 Result<std::string> resolve_target(const std::string& target) {
   if (target.empty()) {
     if (auto cam = find_camera_device()) return *cam;
@@ -63,7 +35,7 @@ Result<std::string> resolve_target(const std::string& target) {
                           "; set --source v4l2:/dev/videoN (config key source)");
   }
   if (target.front() == '/') return target;
-  if (auto path = find_by_card(v4l2::scan_devices(), target)) return *path;
+  if (auto path = v4l2::find_by_card(v4l2::scan_devices(), target)) return *path;
   return make_error(Errc::kNotFound,
                     fmt::format("no V4L2 device named '{}'; {}; give v4l2:/dev/videoN or one of "
                                 "these names",
@@ -391,19 +363,8 @@ Result<CameraFrame> V4l2Source::deliver(std::uint32_t index, std::uint32_t bytes
 
 Result<std::string> V4l2Source::resolve_for_reopen() const {
   if (!target_.empty() && target_.front() != '/') return resolve_target(target_);
-  // The same camera may come back under another /dev/videoN: look for its card (and bus)
-  // first, then fall back to the old node.
-  const auto devices = v4l2::scan_devices();
-  for (const auto& d : devices) {
-    if (d.capture() && d.card == card_ && d.bus_info == bus_info_) return d.path;
-  }
-  for (const auto& d : devices) {
-    if (d.capture() && d.card == card_) return d.path;
-  }
   const std::string old = path();
-  for (const auto& d : devices) {
-    if (d.path == old) return old;
-  }
+  if (auto p = v4l2::pick_reopen_device(v4l2::scan_devices(), card_, bus_info_, old)) return *p;
   return make_error(Errc::kNotFound,
                     fmt::format("camera '{}' (was {}) is not back yet; {}", card_, old,
                                 v4l2::describe_cameras()));
@@ -451,9 +412,19 @@ std::optional<std::string> find_loopback_device(std::string_view label) {
   for (const auto& d : devices) {
     if (d.loopback() && d.card == label) return d.path;
   }
-  const std::string want = lower(std::string(label));
+  std::vector<v4l2::DeviceCaps> loopbacks;
   for (const auto& d : devices) {
-    if (d.loopback() && lower(d.card) == want) return d.path;
+    if (d.loopback()) loopbacks.push_back(d);
+  }
+  // Case-insensitive too, but not a substring: "guise" must not pick "guise-test".
+  for (const auto& d : loopbacks) {
+    if (d.card.size() == label.size() &&
+        std::equal(d.card.begin(), d.card.end(), label.begin(), [](char a, char b) {
+          return std::tolower(static_cast<unsigned char>(a)) ==
+                 std::tolower(static_cast<unsigned char>(b));
+        })) {
+      return d.path;
+    }
   }
   return std::nullopt;
 }

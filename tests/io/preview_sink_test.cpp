@@ -23,7 +23,8 @@ namespace {
 
 using namespace std::chrono_literals;
 
-constexpr auto kSnapshotTimeout = 5000ms;
+// An upper bound only: llvmpipe in the TCG guest needs tens of seconds for a first frame.
+constexpr auto kSnapshotTimeout = 120'000ms;
 constexpr int kPixelTolerance = 2;  // llvmpipe's texture blit of an unscaled image is exact
 
 // An X display for the test: the one in DISPLAY, else a private Xvfb (what `xvfb-run -a`

@@ -1,5 +1,9 @@
 #include "io/v4l2_source.hpp"
 
+#include <fcntl.h>
+#include <linux/videodev2.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
@@ -8,6 +12,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "io/devices.hpp"
 #include "io/v4l2_device.hpp"
@@ -127,16 +132,26 @@ TEST_F(V4l2SourceLoopback, StreamsDecodedFramesWithDriverTimestamps) {
 
 TEST_F(V4l2SourceLoopback, LatestFrameWinsAfterAStall) {
   ASSERT_TRUE(source_->read(kFrameTimeout).ok());
-  // Stall the reader while the producer keeps going. The frame read next must be from
-  // the end of the stall (newest), not the oldest buffer queued at its start.
-  constexpr auto kStall = 1500ms;
-  constexpr TimestampNs kFreshNs = 500'000'000;
+  // Stall the reader while the producer keeps going, so frames pile up. The read after
+  // the stall must take the newest of them: nothing written during the stall may still be
+  // queued behind it, so any frame the next (non-blocking) read returns was written after
+  // the read was called. Oldest-first reading would return a frame from the stall. This
+  // does not depend on how fast the producer runs or how long decoding takes.
+  constexpr auto kStall = 1000ms;
+  constexpr TimestampNs kTimestampResolutionNs = 1000;  // V4L2 timestamps are timevals
   std::this_thread::sleep_for(kStall);
-  const TimestampNs stall_end = monotonic_now_ns();
-  auto f = source_->read(kFrameTimeout);
-  ASSERT_TRUE(f.ok()) << f.error().message;
-  EXPECT_GT(f->timestamp(), stall_end - kFreshNs)
-      << "got a frame " << (stall_end - f->timestamp()) / 1000000 << " ms old";
+  const TimestampNs called_at = monotonic_now_ns();
+  auto newest = source_->read(kFrameTimeout);
+  ASSERT_TRUE(newest.ok()) << newest.error().message;
+  EXPECT_LT(newest->timestamp(), called_at) << "the newest frame came from the stall";
+  auto next = source_->read(0ms);
+  if (next.ok()) {
+    EXPECT_GE(next->timestamp(), called_at - kTimestampResolutionNs)
+        << "a frame written " << (called_at - next->timestamp()) / 1000 << " us before the "
+        << "read was still queued behind the 'newest' one";
+  } else {
+    EXPECT_EQ(next.error().code, Errc::kTimeout) << next.error().message;
+  }
 }
 
 TEST_F(V4l2SourceLoopback, InterruptWakesARead) {
@@ -162,6 +177,102 @@ TEST_F(V4l2SourceLoopback, OpensByCardName) {
   EXPECT_TRUE(contains((*s)->info().description, path_)) << (*s)->info().description;
   EXPECT_TRUE((*s)->read(kFrameTimeout).ok());
   EXPECT_TRUE((*s)->reopen().ok());  // not lost: a no-op
+}
+
+// --- MJPEG decoding errors, with a hand-fed idle loopback (GUISE_TEST_LOOPBACK_OUT) ---
+std::optional<std::string> idle_loopback() {
+  if (const char* env = std::getenv("GUISE_TEST_LOOPBACK_OUT"); env && *env) return env;
+  return find_loopback_device("guise-test");
+}
+
+// A producer that writes whatever bytes it is given as MJPEG frames.
+class MjpegProducer {
+ public:
+  MjpegProducer(const std::string& path, int w, int h)
+      : fd_(::open(path.c_str(), O_RDWR | O_CLOEXEC)) {
+    if (!fd_) return;
+    v4l2_format f{};
+    f.type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
+    f.fmt.pix.width = static_cast<std::uint32_t>(w);
+    f.fmt.pix.height = static_cast<std::uint32_t>(h);
+    f.fmt.pix.pixelformat = V4L2_PIX_FMT_MJPEG;
+    f.fmt.pix.field = V4L2_FIELD_NONE;
+    f.fmt.pix.sizeimage = static_cast<std::uint32_t>(w * h * 2);
+    int type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
+    ok_ = v4l2::xioctl(fd_.get(), VIDIOC_S_FMT, &f) == 0 &&
+          v4l2::xioctl(fd_.get(), VIDIOC_STREAMON, &type) == 0;
+  }
+  bool ok() const { return ok_; }
+  bool write(const std::vector<std::uint8_t>& bytes) {
+    return ::write(fd_.get(), bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size());
+  }
+
+ private:
+  UniqueFd fd_;
+  bool ok_ = false;
+};
+
+std::vector<std::uint8_t> jpeg(int w, int h, cv::Scalar bgr) {
+  std::vector<std::uint8_t> out;
+  cv::imencode(".jpg", cv::Mat(h, w, CV_8UC3, bgr), out);
+  return out;
+}
+
+constexpr double kJpegColourTolerance = 8;
+
+TEST(V4l2SourceMjpeg, CorruptFramesAreReportedAndGoodOnesStillDecode) {
+  auto dev = idle_loopback();
+  if (!dev) GTEST_SKIP() << "no idle v4l2loopback device (set GUISE_TEST_LOOPBACK_OUT)";
+  constexpr int kW = 320, kH = 240;
+  MjpegProducer producer(*dev, kW, kH);
+  ASSERT_TRUE(producer.ok()) << "cannot set MJPEG output on " << *dev;
+  const cv::Scalar colour(200, 60, 30);
+  const auto good = jpeg(kW, kH, colour);
+  ASSERT_TRUE(producer.write(good));
+  CaptureRequest req;
+  req.width = kW;
+  req.height = kH;
+  req.format = PixelFormat::kMjpeg;
+  auto source = V4l2Source::open(*dev, req);
+  ASSERT_TRUE(source.ok()) << source.error().message;
+
+  const auto expect_good = [&](const char* when) {
+    auto f = (*source)->read(kFrameTimeout);
+    ASSERT_TRUE(f.ok()) << when << ": " << f.error().message;
+    const cv::Scalar mean = cv::mean(f->pixels());
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(mean[c], colour[c], kJpegColourTolerance) << when;
+  };
+  const auto expect_corrupt = [&](const char* when, const char* words) {
+    auto f = (*source)->read(kFrameTimeout);
+    ASSERT_FALSE(f.ok()) << when;
+    EXPECT_EQ(f.error().code, Errc::kCorrupt) << when << ": " << f.error().message;
+    EXPECT_TRUE(contains(f.error().message, words)) << f.error().message;
+  };
+  ASSERT_TRUE(producer.write(good));
+  expect_good("first frame");
+
+  std::vector<std::uint8_t> garbage(4096);
+  std::uint32_t state = 12345;  // seeded: the same bytes every run
+  for (auto& b : garbage) b = static_cast<std::uint8_t>((state = state * 1664525u + 1013904223u) >> 24);
+  ASSERT_TRUE(producer.write(garbage));
+  expect_corrupt("garbage", "JPEG");
+  ASSERT_TRUE(producer.write(good));
+  expect_good("after garbage");
+
+  ASSERT_TRUE(producer.write(jpeg(kW / 2, kH / 2, colour)));
+  expect_corrupt("wrong size", "160x120");
+  ASSERT_TRUE(producer.write(good));
+  expect_good("after wrong size");
+
+  auto truncated = good;
+  truncated.resize(good.size() / 3);
+  ASSERT_TRUE(producer.write(truncated));
+  auto t = (*source)->read(kFrameTimeout);
+  // libjpeg-turbo decodes a truncated JPEG with a warning (grey bottom): a usable frame or
+  // kCorrupt, never another error.
+  if (!t.ok()) {
+    EXPECT_EQ(t.error().code, Errc::kCorrupt) << t.error().message;
+  }
 }
 
 }  // namespace
