@@ -416,12 +416,16 @@ Result<CameraFrame> LibcameraSource::convert(const lc::FrameBuffer& buffer) {
     const std::size_t stride = stride_ ? stride_ : w;
     const std::uint8_t* y_plane = planes[0].data();
     const std::uint8_t* uv_plane = planes.size() > 1 ? planes[1].data() : y_plane + stride * h;
-    const std::size_t avail_uv = planes.size() > 1 ? planes[1].size() : planes[0].size() - std::min(planes[0].size(), stride * h);
+    const std::size_t avail_uv = planes.size() > 1
+                                     ? planes[1].size()
+                                     : planes[0].size() - std::min(planes[0].size(), stride * h);
     if (planes[0].size() < stride * (h - 1) + w || avail_uv < stride * (h / 2 - 1) + w) {
       return make_error(Errc::kCorrupt, "libcamera: short NV12 frame");
     }
     packed_.resize(w * h * 3 / 2);
-    for (std::size_t y = 0; y < h; ++y) std::memcpy(packed_.data() + y * w, y_plane + y * stride, w);
+    for (std::size_t y = 0; y < h; ++y) {
+      std::memcpy(packed_.data() + y * w, y_plane + y * stride, w);
+    }
     for (std::size_t y = 0; y < h / 2; ++y) {
       std::memcpy(packed_.data() + w * h + y * w, uv_plane + y * stride, w);
     }
@@ -452,7 +456,8 @@ Result<CameraFrame> LibcameraSource::convert(const lc::FrameBuffer& buffer) {
     }
   } else if (!raw_to_bgr(format_, data, width_, height_, bgr)) {
     return make_error(Errc::kCorrupt,
-                      fmt::format("libcamera camera '{}': short {} frame", id_, to_string(format_)));
+                      fmt::format("libcamera camera '{}': short {} frame", id_,
+                                  to_string(format_)));
   }
   ++sequence_;
   return frame;

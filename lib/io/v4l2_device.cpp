@@ -176,8 +176,9 @@ Result<UniqueFd> open_node(const std::string& path) {
   }
   struct stat st{};
   if (::fstat(fd.get(), &st) == 0 && !S_ISCHR(st.st_mode)) {
-    const char* what = S_ISREG(st.st_mode) ? "a regular file" : S_ISDIR(st.st_mode) ? "a directory"
-                                                                                     : "not a device";
+    const char* what = S_ISREG(st.st_mode)   ? "a regular file"
+                       : S_ISDIR(st.st_mode) ? "a directory"
+                                             : "not a device";
     return make_error(Errc::kUnsupported,
                       fmt::format("'{}' is not a V4L2 device (it is {}); give a /dev/videoN node "
                                   "or a camera name; {}",

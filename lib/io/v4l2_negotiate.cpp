@@ -67,7 +67,8 @@ Negotiation negotiate_capture(std::span<const OfferedMode> offered, const Captur
     return out;
   }
   if (request.format && format_rank(*request.format) < 0) {
-    out.reason = fmt::format("cannot capture {}: guise decodes yuyv, mjpeg, nv12 or i420 from a camera",
+    out.reason = fmt::format("cannot capture {}: guise decodes yuyv, mjpeg, nv12 or i420 from "
+                             "a camera",
                              to_string(*request.format));
     return out;
   }

@@ -203,7 +203,8 @@ Result<void> V4l2Sink::write_all(const std::uint8_t* data, std::size_t size) {
       const int r = ::poll(&p, 1, kWritePollMs);
       if (r == 0) {
         return make_error(Errc::kTimeout,
-                          fmt::format("{}: device accepted no data for {} ms", path_, kWritePollMs));
+                          fmt::format("{}: device accepted no data for {} ms", path_,
+                                      kWritePollMs));
       }
       continue;
     }

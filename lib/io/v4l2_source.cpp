@@ -242,7 +242,8 @@ Result<CameraFrame> V4l2Source::read(std::chrono::milliseconds timeout) {
   const int r = ::poll(fds, 2, ms);
   if (r < 0) {
     if (errno == EINTR) return make_error(Errc::kTimeout, "capture poll interrupted by a signal");
-    return make_error(Errc::kIo, fmt::format("poll on '{}': {}", path(), v4l2::errno_string(errno)));
+    return make_error(Errc::kIo,
+                      fmt::format("poll on '{}': {}", path(), v4l2::errno_string(errno)));
   }
   if (fds[1].revents & POLLIN) {
     std::uint64_t n;
@@ -325,7 +326,8 @@ std::span<const std::uint8_t> V4l2Source::packed(std::span<const std::uint8_t> d
 Result<CameraFrame> V4l2Source::deliver(std::uint32_t index, std::uint32_t bytesused,
                                         TimestampNs ts) {
   const MappedRegion& region = buffers_[index];
-  const std::size_t used = bytesused ? std::min<std::size_t>(bytesused, region.size()) : region.size();
+  const std::size_t used =
+      bytesused ? std::min<std::size_t>(bytesused, region.size()) : region.size();
   std::span<const std::uint8_t> data(region.data(), used);
   auto buffer = pool_->acquire();
   if (!buffer) {
@@ -339,7 +341,9 @@ Result<CameraFrame> V4l2Source::deliver(std::uint32_t index, std::uint32_t bytes
   if (format_ == PixelFormat::kMjpeg) {
     // A JPEG of another size would make the decoder reallocate the pooled image.
     auto size = decoder_.peek_size(data);
-    if (!size) return make_error(Errc::kCorrupt, fmt::format("'{}': {}", path(), size.error().message));
+    if (!size) {
+      return make_error(Errc::kCorrupt, fmt::format("'{}': {}", path(), size.error().message));
+    }
     if (size->width != width_ || size->height != height_) {
       return make_error(Errc::kCorrupt, fmt::format("'{}': MJPEG frame is {}x{}, expected {}x{}",
                                                     path(), size->width, size->height, width_,

@@ -123,7 +123,8 @@ TEST_F(V4l2SourceLoopback, StreamsDecodedFramesWithDriverTimestamps) {
     cv::Scalar mean, stddev;
     cv::meanStdDev(f->pixels(), mean, stddev);
     EXPECT_GT(stddev[0] + stddev[1] + stddev[2], kMinPatternStddev) << "flat frame " << i;
-    sums.insert(cv::sum(f->pixels())[0] + cv::sum(f->pixels())[1] * 3 + cv::sum(f->pixels())[2] * 7);
+    const cv::Scalar sum = cv::sum(f->pixels());
+    sums.insert(sum[0] + sum[1] * 3 + sum[2] * 7);
     last_ts = f->timestamp();
     last_seq = f->sequence();
   }
@@ -253,7 +254,10 @@ TEST(V4l2SourceMjpeg, CorruptFramesAreReportedAndGoodOnesStillDecode) {
 
   std::vector<std::uint8_t> garbage(4096);
   std::uint32_t state = 12345;  // seeded: the same bytes every run
-  for (auto& b : garbage) b = static_cast<std::uint8_t>((state = state * 1664525u + 1013904223u) >> 24);
+  for (auto& b : garbage) {
+    state = state * 1664525u + 1013904223u;
+    b = static_cast<std::uint8_t>(state >> 24);
+  }
   ASSERT_TRUE(producer.write(garbage));
   expect_corrupt("garbage", "JPEG");
   ASSERT_TRUE(producer.write(good));
