@@ -19,7 +19,7 @@ check "status answers" ctl ping_status_quiet
 ctl status --json >"$T/status.json"
 check "status --json has the counters" python3 -c "import json; d=json.load(open('$T/status.json')); assert d['frames_out'] > 0 and d['avatar'] == 'mask' and 'latency_ms' in d and 'uptime_s' in d"
 
-ctl subscribe --json -n 4 >"$T/events" 2>"$T/sub.err" &
+ctl subscribe --json >"$T/events" 2>"$T/sub.err" &
 sub=$!
 check "subscribe registers" wait_for 10 grep -q "subscribed to" "$T/sub.err"
 ctl avatar list >"$T/list"
@@ -54,8 +54,10 @@ ctl reload >/dev/null
 check "reload" test $? = 0
 ctl set 2>/dev/null
 check "usage error: exit 2" test $? = 2
-wait $sub
-check "events: avatar-changed, paused, resumed, config-reloaded" sh -c "grep -q avatar-changed '$T/events' && grep -q '\"paused\"' '$T/events' && grep -q resumed '$T/events' && grep -q config-reloaded '$T/events'"
+check "events: config-reloaded" wait_for 10 grep -q config-reloaded "$T/events"
+kill $sub; wait $sub 2>/dev/null
+check "events: avatar-changed with its switch time" grep -q '"switch_ms":[0-9.]*},"event":"avatar-changed"' "$T/events"
+check "events: paused, resumed" sh -c "grep -q '\"event\":\"paused\"' '$T/events' && grep -q '\"event\":\"resumed\"' '$T/events'"
 
 printf '\x00\x01garbage\n{"cmd":\n' | timeout 5 python3 -c '
 import socket, sys
