@@ -1,0 +1,134 @@
+#pragma once
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "avatar/avatar.hpp"
+#include "core/frame.hpp"
+#include "core/result.hpp"
+#include "render/cpu_warper.hpp"
+#include "render/framing.hpp"
+#include "render/gaze.hpp"
+#include "render/mesh.hpp"
+#include "render/oral_cavity.hpp"
+
+namespace guise::render {
+
+class GlesWarper;
+
+/// \brief Which warp implementation renders (config `render.backend`).
+enum class Backend {
+  kAuto,  ///< GLES when an EGL display on a GPU exists (not llvmpipe/softpipe), else CPU
+  kGles,  ///< GLES on any EGL display, llvmpipe included; an error if there is none
+  kCpu,   ///< cv::remap on the calling thread
+};
+std::optional<Backend> parse_backend(std::string_view name);
+
+/// \brief What one rendered frame shows: the avatar's shape and eyes.
+struct RenderInput {
+  const avatar::Avatar* avatar = nullptr;  ///< the avatar prepared with set_avatar()
+  /// The avatar's 68 points in OUTPUT frame coordinates (framed: neutral_target() is the
+  /// neutral avatar).
+  avatar::Landmarks target;
+  /// The user's pupil position in each eye's corner frame (pupil_relative(), eq. 19);
+  /// [0] is the eye of points 36-41.
+  std::array<cv::Point2f, 2> pupil_rel{};
+  /// Eyelid opening relative to the user's neutral: 1 open as usual, 0 closed.
+  std::array<float, 2> eye_openness{1.f, 1.f};
+  /// Mouth opening, 0 closed .. 1 wide open; shades the synthetic interior.
+  float mouth_openness = 0;
+};
+
+/// \brief The camera side of §VI-C, for mouth = user. Only composite_oral_cavity() reads
+/// its pixels, and only when \p confidence passes its threshold.
+struct OralCavityInput {
+  const CameraFrame* camera = nullptr;
+  avatar::Landmarks user_points;  ///< the user's 68 points, camera coordinates
+  float confidence = 0;           ///< the tracker's confidence for this frame, 0..1
+};
+
+/// \brief Settings of the renderer.
+struct RenderOptions {
+  cv::Size output{1280, 720};
+  Framing framing = Framing::kPortrait;
+  cv::Scalar background{0, 0, 0};  ///< letterbox bars and the colour under avatar alpha
+  Backend backend = Backend::kAuto;
+  MouthMode mouth = MouthMode::kUser;
+  OralCavityOptions oral;
+  GazeOptions gaze;
+  /// Interior colour for avatars whose own mouth interior is too small to sample (BGR).
+  cv::Scalar mouth_colour{40, 30, 75};
+  /// Avatar images larger than this (either side) are refused; smaller than kMinImage too.
+  int max_image_side = 16384;
+};
+
+/// \brief The avatar renderer (§VI): the framed avatar image, piecewise-affine warped to
+/// the target shape over a Delaunay mesh (CPU or GLES), then the eyes (gaze transfer)
+/// and the mouth interior (synthetic, or the user's oral cavity) composited on the CPU.
+///
+/// set_avatar() allocates (once per avatar switch); render() does not. Not thread-safe:
+/// one thread calls it (the GLES context is made current on that thread per call).
+class AvatarRenderer {
+ public:
+  static Result<std::unique_ptr<AvatarRenderer>> create(const RenderOptions& options);
+  ~AvatarRenderer();
+
+  /// \brief Prepares \p avatar: checks and converts its image (grey, BGRA, 16 bit), frames
+  /// it, extracts the irises, builds the mesh, uploads. On error the previous avatar stays.
+  Result<void> set_avatar(const avatar::Avatar& avatar);
+  /// \brief Renders \p input into \p out (output size, BGR). \p oral (may be null) is used
+  /// only with mouth = user. On error \p out is left as the neutral avatar.
+  Result<void> render(const RenderInput& input, const OralCavityInput* oral, RenderedFrame& out);
+
+  /// \brief An input that reproduces the neutral avatar; its avatar pointer is the one
+  /// given to the last set_avatar(), which the caller keeps alive.
+  RenderInput neutral_input() const;
+  /// \brief The avatar's 68 points framed into the output.
+  const avatar::Landmarks& neutral_target() const { return framed_points_; }
+  /// \brief The 2x3 (CV_64F) map from avatar image pixels to output pixels.
+  const cv::Mat& framing() const { return framing_; }
+  /// \brief The framed avatar as set (before the irises are removed).
+  const cv::Mat& framed_avatar() const { return framed_; }
+  const Mesh& mesh() const { return mesh_; }
+  /// \brief The backend in use and, for GLES, the GL renderer string.
+  Backend backend() const { return gles_ ? Backend::kGles : Backend::kCpu; }
+  std::string backend_description() const;
+  /// \brief Whether the last render() composited the user's oral cavity.
+  bool last_used_user_mouth() const { return last_user_mouth_; }
+
+ private:
+  explicit AvatarRenderer(const RenderOptions& options);
+  Result<void> check_input(const RenderInput& input) const;
+
+  RenderOptions options_;
+  std::unique_ptr<GlesWarper> gles_;
+  CpuWarper cpu_;
+  GazeSynth gaze_;
+  MouthScratch mouth_scratch_;
+  Mesh mesh_;
+  cv::Mat framing_;
+  cv::Mat framed_;   // the framed avatar image (the neutral frame)
+  cv::Mat texture_;  // framed_ with the irises removed: what the warp samples
+  avatar::Landmarks framed_points_;
+  cv::Scalar interior_colour_;
+  std::vector<cv::Point2f> targets_;
+  // Which avatar was prepared: the pipeline may reassign its Avatar in place, so the
+  // address alone does not identify it.
+  const avatar::Avatar* prepared_ = nullptr;
+  const uchar* prepared_pixels_ = nullptr;
+  std::string prepared_name_;
+  bool last_user_mouth_ = false;
+};
+
+/// \brief Converts an avatar image to 8-bit BGR: grey is expanded, alpha composited over
+/// \p background, 16-bit scaled. Refuses empty images, other depths and channel counts.
+Result<cv::Mat> to_bgr8(const cv::Mat& image, const cv::Scalar& background, std::string_view what);
+
+}  // namespace guise::render

@@ -1,0 +1,142 @@
+#include "render/cpu_warper.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+namespace guise::render {
+
+namespace {
+
+constexpr float kMovedPx = 0.01f;  // a vertex closer than this to its neutral position is fixed (1/3 of remap's 1/32 px step)
+constexpr int kSubpixelBits = 8;   // fillConvexPoly fixed point
+constexpr double kDegenerateArea2 = 1e-6;
+// cv::remap's fixed-point maps: INTER_BITS fractional bits per axis.
+constexpr int kInterBits = cv::INTER_BITS;
+constexpr int kInterTab = 1 << kInterBits;
+constexpr float kFar = 16000.f;  // px; beyond any texture, still inside int16 after >> bits
+
+// Affine map taking triangle (p0, p1, p2) onto (q0, q1, q2); false if p is degenerate.
+bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f& m) {
+  const double ux = p[1].x - p[0].x, uy = p[1].y - p[0].y;
+  const double vx = p[2].x - p[0].x, vy = p[2].y - p[0].y;
+  const double det = ux * vy - uy * vx;
+  if (std::abs(det) < kDegenerateArea2) return false;
+  // Inverse of [u v] times [q1-q0 q2-q0].
+  const double i00 = vy / det, i01 = -vx / det, i10 = -uy / det, i11 = ux / det;
+  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x, by = q[2].y - q[0].y;
+  const double m00 = ax * i00 + bx * i10, m01 = ax * i01 + bx * i11;
+  const double m10 = ay * i00 + by * i10, m11 = ay * i01 + by * i11;
+  m = cv::Matx23f(static_cast<float>(m00), static_cast<float>(m01),
+                  static_cast<float>(q[0].x - m00 * p[0].x - m01 * p[0].y), static_cast<float>(m10),
+                  static_cast<float>(m11), static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
+  return true;
+}
+
+}  // namespace
+
+void CpuWarper::set_mesh(const Mesh& mesh, const cv::Mat& texture) {
+  mesh_ = &mesh;
+  texture_ = texture;
+  ids_.create(mesh.frame, CV_16UC1);
+  map_xy_.create(mesh.frame, CV_16SC2);
+  map_a_.create(mesh.frame, CV_16UC1);
+  inverse_.assign(mesh.triangles.size() + 1, cv::Matx23f(1, 0, 0, 0, 1, 0));
+  region_ = {};
+}
+
+void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
+  const Mesh& mesh = *mesh_;
+  const cv::Rect frame(cv::Point(0, 0), mesh.frame);
+  // Which triangles move, and where they land.
+  cv::Rect2f box;
+  bool any = false;
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    bool moved = false;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Point2f d = targets[tri[k]] - mesh.vertices[tri[k]];
+      moved = moved || std::abs(d.x) > kMovedPx || std::abs(d.y) > kMovedPx;
+    }
+    if (!moved) continue;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Point2f p = targets[tri[k]];
+      if (!any) {
+        box = cv::Rect2f(p, p);
+        any = true;
+      } else {
+        const float x0 = std::min(box.x, p.x), y0 = std::min(box.y, p.y);
+        const float x1 = std::max(box.x + box.width, p.x), y1 = std::max(box.y + box.height, p.y);
+        box = cv::Rect2f(x0, y0, x1 - x0, y1 - y0);
+      }
+    }
+  }
+  region_ = any ? (cv::Rect(cvFloor(box.x) - 1, cvFloor(box.y) - 1, cvCeil(box.width) + 3,
+                            cvCeil(box.height) + 3) & frame)
+                : cv::Rect();
+  // The static rest: the cached neutral frame, around the region.
+  if (region_.empty()) {
+    texture_.copyTo(out);
+    return;
+  }
+  const cv::Rect r = region_;
+  const cv::Rect rest[4] = {{0, 0, frame.width, r.y},
+                            {0, r.y + r.height, frame.width, frame.height - r.y - r.height},
+                            {0, r.y, r.x, r.height},
+                            {r.x + r.width, r.y, frame.width - r.x - r.width, r.height}};
+  for (const auto& q : rest) {
+    if (!q.empty()) texture_(q).copyTo(out(q));
+  }
+
+  cv::Mat ids = ids_(r);
+  ids.setTo(0);
+  const float scale = static_cast<float>(1 << kSubpixelBits);
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    cv::Point2f dst[3], src[3];
+    bool moved = false;
+    for (int k = 0; k < 3; ++k) {
+      dst[k] = targets[tri[k]];
+      src[k] = mesh.vertices[tri[k]];
+      const cv::Point2f d = dst[k] - src[k];
+      moved = moved || std::abs(d.x) > kMovedPx || std::abs(d.y) > kMovedPx;
+    }
+    if (!moved) continue;
+    cv::Matx23f inv;
+    if (!affine_between(dst, src, inv)) continue;  // collapsed to a line: covers nothing
+    const int id = static_cast<int>(t) + 1;
+    // Move the origin to the region's corner so the map below uses region coordinates.
+    inv(0, 2) += inv(0, 0) * r.x + inv(0, 1) * r.y;
+    inv(1, 2) += inv(1, 0) * r.x + inv(1, 1) * r.y;
+    inverse_[id] = inv;
+    cv::Point pts[3];
+    for (int k = 0; k < 3; ++k) {
+      pts[k] = cv::Point(cvRound((dst[k].x - r.x) * scale), cvRound((dst[k].y - r.y) * scale));
+    }
+    cv::fillConvexPoly(ids, pts, 3, cv::Scalar(id), cv::LINE_8, kSubpixelBits);
+  }
+  inverse_[0] = cv::Matx23f(1, 0, static_cast<float>(r.x), 0, 1, static_cast<float>(r.y));
+
+  // Per-pixel inverse maps straight in cv::remap's fixed-point form (no convertMaps pass).
+  const float tab = static_cast<float>(kInterTab);
+  for (int y = 0; y < r.height; ++y) {
+    const auto* id_row = ids.ptr<std::uint16_t>(y);
+    auto* xy = map_xy_.ptr<cv::Vec2s>(r.y + y) + r.x;
+    auto* a = map_a_.ptr<std::uint16_t>(r.y + y) + r.x;
+    const float fy = static_cast<float>(y);
+    for (int x = 0; x < r.width; ++x) {
+      const cv::Matx23f& m = inverse_[id_row[x]];
+      const float fx = static_cast<float>(x);
+      // Clamped so a nearly collapsed triangle cannot overflow the fixed-point maps.
+      const int sx = cvRound(std::clamp(m(0, 0) * fx + m(0, 1) * fy + m(0, 2), -kFar, kFar) * tab);
+      const int sy = cvRound(std::clamp(m(1, 0) * fx + m(1, 1) * fy + m(1, 2), -kFar, kFar) * tab);
+      xy[x] = cv::Vec2s(cv::saturate_cast<short>(sx >> kInterBits), cv::saturate_cast<short>(sy >> kInterBits));
+      a[x] = static_cast<std::uint16_t>((sy & (kInterTab - 1)) * kInterTab + (sx & (kInterTab - 1)));
+    }
+  }
+  cv::Mat dst = out(r);
+  cv::remap(texture_, dst, map_xy_(r), map_a_(r), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+}
+
+}  // namespace guise::render

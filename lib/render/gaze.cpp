@@ -1,0 +1,245 @@
+#include "render/gaze.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+namespace guise::render {
+
+namespace {
+
+constexpr float kLidMarginFrac = 0.03f;   // x corner distance: keep the lid line itself
+constexpr float kMinCornerPx = 1.0f;
+constexpr float kMinIrisPx = 1.0f;
+constexpr int kMinVisiblePixels = 3;
+constexpr float kPupilFrac = 0.45f;       // synthetic pupil radius / iris radius
+const cv::Scalar kDefaultSclera(225, 228, 232);
+constexpr int kShift = 4;                 // fillPoly fixed point
+
+cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
+
+struct Corners {
+  cv::Point2f mid, d, perp;
+  float len;
+};
+
+Corners corners(const avatar::Landmarks& p, int eye) {
+  const cv::Point2f a = pt(p, 36 + 6 * eye), b = pt(p, 39 + 6 * eye);
+  const cv::Point2f d = b - a;
+  return {(a + b) * 0.5f, d, {-d.y, d.x}, std::hypot(d.x, d.y)};
+}
+
+// The lid polygon pulled towards its centroid by margin pixels, in 1/16 px relative to origin.
+void lid_polygon(const avatar::Landmarks& p, int eye, float margin, cv::Point2f origin,
+                 std::array<cv::Point, 6>& out) {
+  cv::Point2f c(0, 0);
+  for (int k = 0; k < 6; ++k) c += pt(p, 36 + 6 * eye + k);
+  c *= 1.f / 6;
+  for (int k = 0; k < 6; ++k) {
+    cv::Point2f q = pt(p, 36 + 6 * eye + k);
+    const cv::Point2f v = c - q;
+    const float len = std::hypot(v.x, v.y);
+    if (len > 1e-6f) q += v * (std::min(margin, len) / len);
+    out[k] = cv::Point(cvRound((q.x - origin.x) * (1 << kShift)), cvRound((q.y - origin.y) * (1 << kShift)));
+  }
+}
+
+cv::Mat synthetic_sprite(float radius, const cv::Scalar& colour, cv::Point2f& centre) {
+  const int half = static_cast<int>(std::ceil(radius)) + 1;
+  cv::Mat s(2 * half + 1, 2 * half + 1, CV_8UC4, cv::Scalar(0, 0, 0, 0));
+  centre = cv::Point2f(static_cast<float>(half), static_cast<float>(half));
+  for (int y = 0; y < s.rows; ++y) {
+    for (int x = 0; x < s.cols; ++x) {
+      const float rho = std::hypot(x - centre.x, y - centre.y);
+      const float alpha = std::clamp(radius + 0.5f - rho, 0.f, 1.f);
+      const float pupil = std::clamp(kPupilFrac * radius + 0.5f - rho, 0.f, 1.f);
+      const float limbus = 0.75f + 0.25f * std::clamp((radius - rho) / (0.25f * radius), 0.f, 1.f);
+      cv::Vec4b& px = s.at<cv::Vec4b>(y, x);
+      for (int c = 0; c < 3; ++c) {
+        px[c] = cv::saturate_cast<uchar>(colour[c] * limbus * (1 - pupil) + 15 * pupil);
+      }
+      px[3] = cv::saturate_cast<uchar>(255 * alpha);
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+cv::Point2f pupil_relative(const avatar::Landmarks& points, int eye, cv::Point2f pupil) {
+  const Corners c = corners(points, eye);
+  const float l2 = std::max(c.len * c.len, 1e-12f);
+  const cv::Point2f v = pupil - c.mid;
+  return {v.dot(c.d) / l2, v.dot(c.perp) / l2};
+}
+
+cv::Point2f pupil_absolute(const avatar::Landmarks& points, int eye, cv::Point2f relative) {
+  const Corners c = corners(points, eye);
+  return c.mid + relative.x * c.d + relative.y * c.perp;
+}
+
+void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
+                        const std::array<avatar::Pupil, 2>& pupils, bool has_pupils,
+                        const GazeOptions& options) {
+  options_ = options;
+  mask_.create(framed.size(), CV_8UC1);
+  warped_.create(framed.size(), CV_8UC4);
+  const cv::Rect frame(cv::Point(0, 0), framed.size());
+  for (int e = 0; e < 2; ++e) {
+    Eye& eye = eyes_[e];
+    const Corners c = corners(framed_points, e);
+    eye.corner_distance = std::max(c.len, kMinCornerPx);
+    eye.corner_angle = std::atan2(c.d.y, c.d.x);
+    const cv::Point2f centre = pupils[e].centre;
+    const float radius = pupils[e].radius;
+    bool extracted = false;
+    if (has_pupils && std::isfinite(centre.x) && std::isfinite(centre.y) && std::isfinite(radius) &&
+        radius >= kMinIrisPx && radius < framed.cols) {
+      const int half = static_cast<int>(std::ceil(radius)) + 1;
+      const cv::Point origin(cvFloor(centre.x) - half, cvFloor(centre.y) - half);
+      const int side = 2 * half + 1;
+      const cv::Rect box(origin, cv::Size(side, side));
+      // Eyelid mask over the sprite's box: the visible part of the iris.
+      cv::Mat lids(side, side, CV_8UC1, cv::Scalar(0));
+      std::array<cv::Point, 6> poly;
+      lid_polygon(framed_points, e, kLidMarginFrac * c.len, cv::Point2f(origin), poly);
+      cv::fillConvexPoly(lids, poly.data(), 6, cv::Scalar(255), cv::LINE_8, kShift);
+      cv::Mat patch;
+      cv::getRectSubPix(framed, box.size(), cv::Point2f(origin.x + half, origin.y + half), patch);
+      // Radial profile of the visible iris; the part under the lids is filled from it
+      // (the circular symmetry of §VI-B).
+      const int bins = half + 1;
+      std::vector<cv::Vec3d> sum(bins, cv::Vec3d(0, 0, 0));
+      std::vector<int> count(bins, 0);
+      int visible = 0;
+      for (int y = 0; y < side; ++y) {
+        for (int x = 0; x < side; ++x) {
+          const float rho = std::hypot(origin.x + x - centre.x, origin.y + y - centre.y);
+          if (lids.at<uchar>(y, x) && rho <= radius - 0.5f && frame.contains(origin + cv::Point(x, y))) {
+            const cv::Vec3b px = patch.at<cv::Vec3b>(y, x);
+            sum[static_cast<int>(rho)] += cv::Vec3d(px[0], px[1], px[2]);
+            ++count[static_cast<int>(rho)];
+            ++visible;
+          }
+        }
+      }
+      if (visible >= kMinVisiblePixels) {
+        eye.sprite.create(side, side, CV_8UC4);
+        for (int y = 0; y < side; ++y) {
+          for (int x = 0; x < side; ++x) {
+            const float rho = std::hypot(origin.x + x - centre.x, origin.y + y - centre.y);
+            cv::Vec3b colour = patch.at<cv::Vec3b>(y, x);
+            const bool seen = lids.at<uchar>(y, x) && frame.contains(origin + cv::Point(x, y));
+            if (!seen) {
+              int b = std::min(static_cast<int>(rho), bins - 1);
+              int lo = b, hi = b;  // nearest radius with visible pixels
+              while (lo >= 0 && count[lo] == 0) --lo;
+              while (hi < bins && count[hi] == 0) ++hi;
+              b = lo < 0 ? hi : (hi >= bins ? lo : (b - lo <= hi - b ? lo : hi));
+              const cv::Vec3d m = sum[b] / count[b];
+              colour = cv::Vec3b(cv::saturate_cast<uchar>(m[0]), cv::saturate_cast<uchar>(m[1]),
+                                 cv::saturate_cast<uchar>(m[2]));
+            }
+            const float alpha = std::clamp(radius + 0.5f - rho, 0.f, 1.f);
+            eye.sprite.at<cv::Vec4b>(y, x) =
+                cv::Vec4b(colour[0], colour[1], colour[2], cv::saturate_cast<uchar>(255 * alpha));
+          }
+        }
+        eye.centre = centre - cv::Point2f(origin);
+        extracted = true;
+        // Empty the eye in the texture: the iris is painted per frame where the user looks.
+        std::vector<uchar> sclera[3];
+        cv::Rect wide = cv::boundingRect(std::vector<cv::Point>(poly.begin(), poly.end()));
+        wide = cv::Rect(origin.x + (wide.x >> kShift) - 2, origin.y + (wide.y >> kShift) - 2,
+                        (wide.width >> kShift) + 5, (wide.height >> kShift) + 5) & frame;
+        cv::Mat eye_mask(wide.size(), CV_8UC1, cv::Scalar(0));
+        lid_polygon(framed_points, e, kLidMarginFrac * c.len, cv::Point2f(wide.tl()), poly);
+        cv::fillConvexPoly(eye_mask, poly.data(), 6, cv::Scalar(255), cv::LINE_8, kShift);
+        for (int y = 0; y < wide.height; ++y) {
+          for (int x = 0; x < wide.width; ++x) {
+            const float rho = std::hypot(wide.x + x - centre.x, wide.y + y - centre.y);
+            if (eye_mask.at<uchar>(y, x) && rho > radius + 2) {
+              const cv::Vec3b px = framed.at<cv::Vec3b>(wide.y + y, wide.x + x);
+              for (int k = 0; k < 3; ++k) sclera[k].push_back(px[k]);
+            }
+          }
+        }
+        cv::Vec3b fill(static_cast<uchar>(kDefaultSclera[0]), static_cast<uchar>(kDefaultSclera[1]),
+                       static_cast<uchar>(kDefaultSclera[2]));
+        if (!sclera[0].empty()) {
+          for (int k = 0; k < 3; ++k) {
+            auto mid = sclera[k].begin() + static_cast<std::ptrdiff_t>(sclera[k].size() / 2);
+            std::nth_element(sclera[k].begin(), mid, sclera[k].end());
+            fill[k] = *mid;
+          }
+        }
+        for (int y = 0; y < wide.height; ++y) {
+          for (int x = 0; x < wide.width; ++x) {
+            const float rho = std::hypot(wide.x + x - centre.x, wide.y + y - centre.y);
+            if (eye_mask.at<uchar>(y, x) && rho <= radius + 1.5f) framed.at<cv::Vec3b>(wide.y + y, wide.x + x) = fill;
+          }
+        }
+        neutral_rel_[e] = pupil_relative(framed_points, e, centre);
+      }
+    }
+    if (!extracted) {
+      eye.sprite = synthetic_sprite(options.iris_radius * eye.corner_distance, options.iris_colour, eye.centre);
+      neutral_rel_[e] = cv::Point2f(0, 0);
+    }
+  }
+}
+
+void GazeSynth::paint(cv::Mat& out, const avatar::Landmarks& target,
+                      const std::array<cv::Point2f, 2>& pupil_rel, const std::array<float, 2>& eye_openness) {
+  const cv::Rect frame(cv::Point(0, 0), out.size());
+  for (int e = 0; e < 2; ++e) {
+    const Eye& eye = eyes_[e];
+    const Corners c = corners(target, e);
+    if (c.len < kMinCornerPx || !std::isfinite(pupil_rel[e].x) || !std::isfinite(pupil_rel[e].y)) continue;
+    float x0 = target(36 + 6 * e, 0), y0 = target(36 + 6 * e, 1), x1 = x0, y1 = y0;
+    for (int k = 1; k < 6; ++k) {
+      x0 = std::min(x0, target(36 + 6 * e + k, 0)), x1 = std::max(x1, target(36 + 6 * e + k, 0));
+      y0 = std::min(y0, target(36 + 6 * e + k, 1)), y1 = std::max(y1, target(36 + 6 * e + k, 1));
+    }
+    const cv::Rect roi = cv::Rect(cvFloor(x0) - 1, cvFloor(y0) - 1, cvCeil(x1 - x0) + 3, cvCeil(y1 - y0) + 3) & frame;
+    if (roi.empty()) continue;
+    cv::Mat mask = mask_(cv::Rect(0, 0, roi.width, roi.height));
+    mask.setTo(0);
+    std::array<cv::Point, 6> poly;
+    lid_polygon(target, e, kLidMarginFrac * c.len, cv::Point2f(roi.tl()), poly);
+    cv::fillConvexPoly(mask, poly.data(), 6, cv::Scalar(255), cv::LINE_AA, kShift);
+
+    // Sprite -> output: the similarity of the eye corners, placed at the user's pupil.
+    const cv::Point2f pos = pupil_absolute(target, e, pupil_rel[e]);
+    const float s = c.len / eye.corner_distance;
+    const float th = std::atan2(c.d.y, c.d.x) - eye.corner_angle;
+    const float a = s * std::cos(th), b = s * std::sin(th);
+    const cv::Matx23f m(a, -b, pos.x - roi.x - (a * eye.centre.x - b * eye.centre.y),
+                        b, a, pos.y - roi.y - (b * eye.centre.x + a * eye.centre.y));
+    cv::Mat warped = warped_(cv::Rect(0, 0, roi.width, roi.height));
+    cv::warpAffine(eye.sprite, warped, m, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                   cv::Scalar(0, 0, 0, 0));
+    // Lids closing shade iris and sclera (the eyelashes' shadow, §VI-B).
+    const float open = std::clamp(std::isfinite(eye_openness[e]) ? eye_openness[e] : 1.f, 0.f, 1.f);
+    const float shade = options_.closed_shade + (1 - options_.closed_shade) * open;
+    cv::Mat dst = out(roi);
+    for (int y = 0; y < roi.height; ++y) {
+      const uchar* mk = mask.ptr<uchar>(y);
+      const cv::Vec4b* sp = warped.ptr<cv::Vec4b>(y);
+      cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
+      for (int x = 0; x < roi.width; ++x) {
+        if (!mk[x]) continue;
+        const float mv = mk[x] * (1.f / 255);
+        const float al = sp[x][3] * (1.f / 255) * mv;
+        const float k = 1 - (1 - shade) * mv;
+        for (int ch = 0; ch < 3; ++ch) {
+          px[x][ch] = cv::saturate_cast<uchar>((px[x][ch] * (1 - al) + sp[x][ch] * al) * k);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace guise::render

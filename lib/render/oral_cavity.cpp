@@ -1,0 +1,192 @@
+#include "render/oral_cavity.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "render/access.hpp"
+
+namespace guise::render {
+
+namespace {
+
+constexpr int kShift = 4;
+constexpr float kCentreDarkening = 0.45f;  // at full opening, the middle is this much darker
+// A fixed triangulation of the inner lips (60 and 64 are the corners, 61-63 the upper
+// and 65-67 the lower lip), the same for user and avatar so triangles correspond.
+constexpr std::array<std::array<int, 3>, 6> kMouthTriangles = {{
+    {60, 61, 67}, {61, 62, 66}, {61, 66, 67}, {62, 63, 65}, {62, 65, 66}, {63, 64, 65}}};
+constexpr float kFar = 16000.f;
+
+cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
+
+bool inner_finite(const avatar::Landmarks& p) { return p.middleRows(60, 8).allFinite(); }
+
+// Bounding box of the inner lips, padded, clipped to frame.
+cv::Rect inner_box(const avatar::Landmarks& p, cv::Size frame) {
+  const auto rows = p.middleRows(60, 8);
+  const float x0 = rows.col(0).minCoeff(), x1 = rows.col(0).maxCoeff();
+  const float y0 = rows.col(1).minCoeff(), y1 = rows.col(1).maxCoeff();
+  if (x1 < -1 || y1 < -1 || x0 > frame.width + 1 || y0 > frame.height + 1) return {};
+  return cv::Rect(cvFloor(std::max(x0, -2.f)) - 1, cvFloor(std::max(y0, -2.f)) - 1,
+                  cvCeil(std::min(x1, frame.width + 2.f) - std::max(x0, -2.f)) + 3,
+                  cvCeil(std::min(y1, frame.height + 2.f) - std::max(y0, -2.f)) + 3) &
+         cv::Rect(cv::Point(0, 0), frame);
+}
+
+void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::Point, 8>& out) {
+  for (int k = 0; k < 8; ++k) {
+    out[k] = cv::Point(cvRound((p(60 + k, 0) - origin.x) * (1 << kShift)),
+                       cvRound((p(60 + k, 1) - origin.y) * (1 << kShift)));
+  }
+}
+
+bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f& m) {
+  const double ux = p[1].x - p[0].x, uy = p[1].y - p[0].y;
+  const double vx = p[2].x - p[0].x, vy = p[2].y - p[0].y;
+  const double det = ux * vy - uy * vx;
+  if (std::abs(det) < 1e-6) return false;
+  const double i00 = vy / det, i01 = -vx / det, i10 = -uy / det, i11 = ux / det;
+  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x, by = q[2].y - q[0].y;
+  const double m00 = ax * i00 + bx * i10, m01 = ax * i01 + bx * i11;
+  const double m10 = ay * i00 + by * i10, m11 = ay * i01 + by * i11;
+  m = cv::Matx23f(static_cast<float>(m00), static_cast<float>(m01),
+                  static_cast<float>(q[0].x - m00 * p[0].x - m01 * p[0].y), static_cast<float>(m10),
+                  static_cast<float>(m11), static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
+  return true;
+}
+
+}  // namespace
+
+std::optional<MouthMode> parse_mouth_mode(std::string_view name) {
+  if (name == "user") return MouthMode::kUser;
+  if (name == "synthetic") return MouthMode::kSynthetic;
+  return std::nullopt;
+}
+
+void MouthScratch::reserve(cv::Size size) {
+  if (ids.cols >= size.width && ids.rows >= size.height) return;
+  const cv::Size s(std::max(size.width, ids.cols), std::max(size.height, ids.rows));
+  ids.create(s, CV_16UC1);
+  map_xy.create(s, CV_16SC2);
+  map_a.create(s, CV_16UC1);
+  mask.create(s, CV_8UC1);
+  warped.create(s, CV_8UC3);
+}
+
+float inner_mouth_area(const avatar::Landmarks& p) {
+  float a = 0;
+  for (int k = 0; k < 8; ++k) {
+    const cv::Point2f u = pt(p, 60 + k), v = pt(p, 60 + (k + 1) % 8);
+    a += u.x * v.y - u.y * v.x;
+  }
+  return std::abs(a);
+}
+
+Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera,
+                                   const avatar::Landmarks& user_points,
+                                   const avatar::Landmarks& avatar_target, float confidence,
+                                   const OralCavityOptions& options, MouthScratch& scratch) {
+  // The privacy gate comes first: below the threshold, not one camera pixel is read.
+  if (!(confidence >= options.min_confidence)) return false;
+  if (!out || !camera || out.pixels().type() != CV_8UC3 || camera.pixels().type() != CV_8UC3) {
+    return make_error(Errc::kInvalidArgument, "oral-cavity compositing needs non-empty BGR camera "
+                                              "and rendered frames");
+  }
+  if (!inner_finite(user_points) || !inner_finite(avatar_target)) return false;
+  if (inner_mouth_area(user_points) < 2 * options.min_area_px ||
+      inner_mouth_area(avatar_target) < 2 * options.min_area_px) {
+    return false;  // a closed mouth shows no cavity
+  }
+  cv::Mat& dst_all = out.mutable_pixels(RenderAccess::key());
+  const cv::Rect box = inner_box(avatar_target, dst_all.size());
+  if (box.empty()) return false;
+  scratch.reserve(box.size());
+  const cv::Rect local(0, 0, box.width, box.height);
+  cv::Mat ids = scratch.ids(local), mask = scratch.mask(local), warped = scratch.warped(local);
+  ids.setTo(0);
+  mask.setTo(0);
+  std::array<cv::Matx23f, kMouthTriangles.size() + 1> inverse;
+  const float sc = 1 << kShift;
+  for (std::size_t t = 0; t < kMouthTriangles.size(); ++t) {
+    cv::Point2f a[3], u[3];
+    cv::Point ipts[3];
+    for (int k = 0; k < 3; ++k) {
+      a[k] = pt(avatar_target, kMouthTriangles[t][k]) - cv::Point2f(box.tl());
+      u[k] = pt(user_points, kMouthTriangles[t][k]);
+      ipts[k] = cv::Point(cvRound(a[k].x * sc), cvRound(a[k].y * sc));
+    }
+    if (!affine_between(a, u, inverse[t + 1])) continue;
+    cv::fillConvexPoly(ids, ipts, 3, cv::Scalar(static_cast<double>(t + 1)), cv::LINE_8, kShift);
+  }
+  std::array<cv::Point, 8> poly;
+  inner_polygon(avatar_target, box.tl(), poly);
+  cv::fillConvexPoly(mask, poly.data(), 8, cv::Scalar(255), cv::LINE_AA, kShift);
+  constexpr int kTab = cv::INTER_TAB_SIZE;
+  for (int y = 0; y < box.height; ++y) {
+    const auto* id = ids.ptr<std::uint16_t>(y);
+    auto* xy = scratch.map_xy.ptr<cv::Vec2s>(y);
+    auto* al = scratch.map_a.ptr<std::uint16_t>(y);
+    for (int x = 0; x < box.width; ++x) {
+      if (!id[x]) {
+        xy[x] = cv::Vec2s(-1, -1);  // unused: masked out below
+        al[x] = 0;
+        continue;
+      }
+      const cv::Matx23f& m = inverse[id[x]];
+      const int sx = cvRound(std::clamp(m(0, 0) * x + m(0, 1) * y + m(0, 2), -kFar, kFar) * kTab);
+      const int sy = cvRound(std::clamp(m(1, 0) * x + m(1, 1) * y + m(1, 2), -kFar, kFar) * kTab);
+      xy[x] = cv::Vec2s(cv::saturate_cast<short>(sx >> cv::INTER_BITS), cv::saturate_cast<short>(sy >> cv::INTER_BITS));
+      al[x] = static_cast<std::uint16_t>((sy & (kTab - 1)) * kTab + (sx & (kTab - 1)));
+    }
+  }
+  cv::remap(camera.pixels(), warped, scratch.map_xy(local), scratch.map_a(local), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  cv::Mat dst = dst_all(box);
+  for (int y = 0; y < box.height; ++y) {
+    const auto* id = ids.ptr<std::uint16_t>(y);
+    const uchar* mk = mask.ptr<uchar>(y);
+    const cv::Vec3b* src = warped.ptr<cv::Vec3b>(y);
+    cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < box.width; ++x) {
+      if (!id[x] || !mk[x]) continue;
+      const float a = mk[x] * (1.f / 255);
+      for (int c = 0; c < 3; ++c) px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + src[x][c] * a);
+    }
+  }
+  return true;
+}
+
+void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
+                           float mouth_openness, MouthScratch& scratch) {
+  if (!inner_finite(target) || inner_mouth_area(target) < 1.f) return;
+  const cv::Rect box = inner_box(target, out.size());
+  if (box.empty()) return;
+  scratch.reserve(box.size());
+  cv::Mat mask = scratch.mask(cv::Rect(0, 0, box.width, box.height));
+  mask.setTo(0);
+  std::array<cv::Point, 8> poly;
+  inner_polygon(target, box.tl(), poly);
+  cv::fillConvexPoly(mask, poly.data(), 8, cv::Scalar(255), cv::LINE_AA, kShift);
+  const float open = std::clamp(std::isfinite(mouth_openness) ? mouth_openness : 0.f, 0.f, 1.f);
+  const float cy = 0.5f * (target(62, 1) + target(66, 1)) - static_cast<float>(box.y);
+  const float half = std::max(1.f, 0.5f * std::abs(target(66, 1) - target(62, 1)));
+  cv::Mat dst = out(box);
+  for (int y = 0; y < box.height; ++y) {
+    const uchar* mk = mask.ptr<uchar>(y);
+    cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
+    const float near = std::clamp(1 - std::abs(y - cy) / half, 0.f, 1.f);
+    const float k = 1 - kCentreDarkening * open * near;
+    for (int x = 0; x < box.width; ++x) {
+      if (!mk[x]) continue;
+      const float a = mk[x] * (1.f / 255);
+      for (int c = 0; c < 3; ++c) {
+        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + static_cast<float>(colour[c]) * k * a);
+      }
+    }
+  }
+}
+
+}  // namespace guise::render

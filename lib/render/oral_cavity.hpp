@@ -1,0 +1,58 @@
+#pragma once
+
+#include <optional>
+#include <string_view>
+
+#include <opencv2/core.hpp>
+
+#include "avatar/avatar.hpp"
+#include "core/frame.hpp"
+#include "core/result.hpp"
+
+namespace guise::render {
+
+/// \brief What fills the avatar's open mouth (config `render.mouth`).
+enum class MouthMode {
+  kUser,       ///< the user's oral cavity, warped in, while tracking is confident (§VI-C)
+  kSynthetic,  ///< a dark interior drawn from the avatar's own colours; no camera pixel
+};
+std::optional<MouthMode> parse_mouth_mode(std::string_view name);
+
+/// \brief When the user's oral cavity may be shown.
+struct OralCavityOptions {
+  float min_confidence = 0.7f;   ///< below this tracker confidence nothing is copied
+  float min_area_px = 4.0f;      ///< inner-lip polygons smaller than this (px^2) count as closed
+};
+
+/// \brief Scratch images of the mouth compositing; grow-only, so steady state allocates
+/// nothing. Owned by the caller (one per renderer).
+struct MouthScratch {
+  cv::Mat ids, map_xy, map_a, mask, warped;
+  void reserve(cv::Size size);
+};
+
+/// \brief THE one function that reads camera pixels into a rendered frame (DESIGN.md's
+/// privacy invariant). Warps the user's inner mouth (inner lips 60-67 of \p user_points,
+/// camera coordinates) into the avatar's inner mouth (\p avatar_target, output
+/// coordinates) of \p out, piecewise affine over a fixed triangulation of the inner lips.
+///
+/// Reads and writes nothing unless \p confidence >= options.min_confidence (NaN never
+/// passes) and both mouths are open; camera pixels outside the user's inner-lip polygon
+/// contribute only through bilinear interpolation at its edge.
+/// \return true if it composited, false if it left \p out untouched; an error for frames
+/// that are empty or not BGR.
+Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera,
+                                   const avatar::Landmarks& user_points,
+                                   const avatar::Landmarks& avatar_target, float confidence,
+                                   const OralCavityOptions& options, MouthScratch& scratch);
+
+/// \brief Paints a synthetic interior inside the inner lips of \p target: \p colour,
+/// darkening towards the middle as \p mouth_openness (0 closed .. 1 wide open) grows.
+/// No camera pixel is involved. \p out is BGR.
+void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
+                           float mouth_openness, MouthScratch& scratch);
+
+/// \brief Twice the area of the inner-lip polygon (60-67) of \p points.
+float inner_mouth_area(const avatar::Landmarks& points);
+
+}  // namespace guise::render
