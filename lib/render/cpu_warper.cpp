@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace guise::render {
@@ -118,21 +119,51 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
   }
   inverse_[0] = cv::Matx23f(1, 0, static_cast<float>(r.x), 0, 1, static_cast<float>(r.y));
 
-  // Per-pixel inverse maps straight in cv::remap's fixed-point form (no convertMaps pass).
+  // Per-pixel inverse maps straight in cv::remap's fixed-point form (no convertMaps pass),
+  // one run of equal triangle ids at a time so the inner loop has no table look-up.
   const float tab = static_cast<float>(kInterTab);
   for (int y = 0; y < r.height; ++y) {
     const auto* id_row = ids.ptr<std::uint16_t>(y);
-    auto* xy = map_xy_.ptr<cv::Vec2s>(r.y + y) + r.x;
+    auto* xy = map_xy_.ptr<short>(r.y + y) + 2 * r.x;
     auto* a = map_a_.ptr<std::uint16_t>(r.y + y) + r.x;
     const float fy = static_cast<float>(y);
-    for (int x = 0; x < r.width; ++x) {
-      const cv::Matx23f& m = inverse_[id_row[x]];
-      const float fx = static_cast<float>(x);
-      // Clamped so a nearly collapsed triangle cannot overflow the fixed-point maps.
-      const int sx = cvRound(std::clamp(m(0, 0) * fx + m(0, 1) * fy + m(0, 2), -kFar, kFar) * tab);
-      const int sy = cvRound(std::clamp(m(1, 0) * fx + m(1, 1) * fy + m(1, 2), -kFar, kFar) * tab);
-      xy[x] = cv::Vec2s(cv::saturate_cast<short>(sx >> kInterBits), cv::saturate_cast<short>(sy >> kInterBits));
-      a[x] = static_cast<std::uint16_t>((sy & (kInterTab - 1)) * kInterTab + (sx & (kInterTab - 1)));
+    for (int x = 0; x < r.width;) {
+      const std::uint16_t id = id_row[x];
+      int end = x + 1;
+      while (end < r.width && id_row[end] == id) ++end;
+      const cv::Matx23f& m = inverse_[id];
+      const float ax = m(0, 0) * tab, bx = (m(0, 1) * fy + m(0, 2)) * tab;
+      const float ay = m(1, 0) * tab, by = (m(1, 1) * fy + m(1, 2)) * tab;
+#if CV_SIMD
+      {
+        const cv::v_float32 vax = cv::vx_setall_f32(ax), vbx = cv::vx_setall_f32(bx);
+        const cv::v_float32 vay = cv::vx_setall_f32(ay), vby = cv::vx_setall_f32(by);
+        const cv::v_float32 lo = cv::vx_setall_f32(-kFar * tab), hi = cv::vx_setall_f32(kFar * tab);
+        const cv::v_int32 frac = cv::vx_setall_s32(kInterTab - 1);
+        constexpr int lanes = cv::v_float32::nlanes;
+        float ramp[lanes];
+        for (int k = 0; k < lanes; ++k) ramp[k] = static_cast<float>(k);
+        const cv::v_float32 vramp = cv::vx_load(ramp);
+        for (; x + lanes <= end; x += lanes) {
+          const cv::v_float32 fx = cv::vx_setall_f32(static_cast<float>(x)) + vramp;
+          const cv::v_int32 sx = cv::v_round(cv::v_min(cv::v_max(cv::v_fma(fx, vax, vbx), lo), hi));
+          const cv::v_int32 sy = cv::v_round(cv::v_min(cv::v_max(cv::v_fma(fx, vay, vby), lo), hi));
+          cv::v_int32 z0, z1;
+          cv::v_zip(cv::v_shr<kInterBits>(sx), cv::v_shr<kInterBits>(sy), z0, z1);
+          cv::v_store(xy + 2 * x, cv::v_pack(z0, z1));
+          cv::v_pack_u_store(a + x, cv::v_shl<kInterBits>(sy & frac) | (sx & frac));
+        }
+      }
+#endif
+      for (; x < end; ++x) {
+        const float fx = static_cast<float>(x);
+        // Clamped so a nearly collapsed triangle cannot overflow the fixed-point maps.
+        const int sx = cvRound(std::clamp(ax * fx + bx, -kFar * tab, kFar * tab));
+        const int sy = cvRound(std::clamp(ay * fx + by, -kFar * tab, kFar * tab));
+        xy[2 * x] = static_cast<short>(sx >> kInterBits);
+        xy[2 * x + 1] = static_cast<short>(sy >> kInterBits);
+        a[x] = static_cast<std::uint16_t>((sy & (kInterTab - 1)) * kInterTab + (sx & (kInterTab - 1)));
+      }
     }
   }
   cv::Mat dst = out(r);

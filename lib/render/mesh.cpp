@@ -19,7 +19,9 @@ constexpr int kRingPoints = 16;
 // ring over the hair and the shoulders.
 constexpr float kHeadRingX = 0.68f, kHeadRingY = 0.78f, kHeadRingLift = 0.12f;
 constexpr float kOuterRingX = 1.15f, kOuterRingY = 1.3f;
-constexpr float kOuterFollow = 0.5f;    // outer ring moves half as much as the head
+// The outer ring (hair, shoulders) is anchored: the head moves inside it and what lies
+// beyond stays still, so the CPU renderer re-renders only the ring's bounding box.
+constexpr float kOuterFollow = 0.0f;
 constexpr float kBorderFalloff = 0.35f; // x face height: support points this near the edge move less
 constexpr int kOutline = 27;            // landmarks 0-26: jaw and brows
 constexpr float kMinOutlineWeight = 0.02f;  // outline points weighing less do not move a support point

@@ -15,7 +15,7 @@ namespace guise::render {
 enum class VertexKind : std::uint8_t {
   kLandmark,  ///< one of the 68 points: follows the target shape
   kHead,      ///< forehead, ears, neck: follows the face's similarity transform
-  kOuter,     ///< hair, shoulders: half-way between fixed and the similarity
+  kOuter,     ///< hair, shoulders: anchored (the head moves inside this ring)
   kBorder,    ///< the output frame's border: fixed
 };
 
