@@ -21,7 +21,7 @@ cv::Point2f pupil_absolute(const avatar::Landmarks& points, int eye, cv::Point2f
 
 /// \brief Options of gaze synthesis.
 struct GazeOptions {
-  cv::Scalar iris_colour{120, 80, 40};   ///< BGR, for avatars without pupils
+  cv::Scalar iris_colour{40, 55, 85};    ///< BGR (dark brown), for avatars without pupils
   float iris_radius = 0.21f;             ///< x corner distance, for avatars without pupils
   float closed_shade = 0.55f;            ///< brightness of iris and sclera when the lids close
 };

@@ -13,12 +13,12 @@ namespace guise::render {
 
 namespace {
 
-constexpr int kRingPoints = 16;
+constexpr int kRingPoints = 20;
 // Ring sizes in units of the landmarks' bounding box: the head ring passes over the
 // forehead (brows are the box top), just outside the ears and under the chin; the outer
 // ring over the hair and the shoulders.
-constexpr float kHeadRingX = 0.68f, kHeadRingY = 0.78f, kHeadRingLift = 0.12f;
-constexpr float kOuterRingX = 1.15f, kOuterRingY = 1.3f;
+constexpr float kHeadRingX = 0.76f, kHeadRingY = 0.86f, kHeadRingLift = 0.12f;
+constexpr float kOuterRingX = 1.2f, kOuterRingY = 1.35f;
 // The outer ring (hair, shoulders) is anchored: the head moves inside it and what lies
 // beyond stays still, so the CPU renderer re-renders only the ring's bounding box.
 constexpr float kOuterFollow = 0.0f;

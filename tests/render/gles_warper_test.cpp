@@ -1,5 +1,7 @@
 #include "render/gles_warper.hpp"
 
+#include <iostream>
+
 #include <gtest/gtest.h>
 
 #include "render/access.hpp"
@@ -43,7 +45,9 @@ TEST(GlesWarper, MatchesTheCpuWarperWithinTwoGreyLevels) {
       cpu.warp(targets, a);
       auto w = gles->warp(targets, b);
       ASSERT_TRUE(w.ok()) << w.error().message;
-      EXPECT_LT(test::mad(a, b), kGlesCpuMad) << name << " roll " << deg << " on " << gles->renderer();
+      const double d = test::mad(a, b);
+      EXPECT_LT(d, kGlesCpuMad) << name << " roll " << deg << " on " << gles->renderer();
+      std::cout << "[ measured ] " << name << " roll " << deg << ": GLES vs CPU MAD " << d << "\n";
     }
   }
 }
