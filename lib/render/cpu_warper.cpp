@@ -1,5 +1,7 @@
 #include "render/cpu_warper.hpp"
 
+#include "render/raster.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -11,7 +13,6 @@ namespace guise::render {
 namespace {
 
 constexpr float kMovedPx = 0.01f;  // a vertex closer than this to its neutral position is fixed (1/3 of remap's 1/32 px step)
-constexpr int kSubpixelBits = 8;   // fillConvexPoly fixed point
 constexpr double kDegenerateArea2 = 1e-6;
 // cv::remap's fixed-point maps: INTER_BITS fractional bits per axis.
 constexpr int kInterBits = cv::INTER_BITS;
@@ -91,8 +92,7 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
   }
 
   cv::Mat ids = ids_(r);
-  ids.setTo(0);
-  const float scale = static_cast<float>(1 << kSubpixelBits);
+  zero(ids);
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
     const auto& tri = mesh.triangles[t];
     cv::Point2f dst[3], src[3];
@@ -111,11 +111,9 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
     inv(0, 2) += inv(0, 0) * r.x + inv(0, 1) * r.y;
     inv(1, 2) += inv(1, 0) * r.x + inv(1, 1) * r.y;
     inverse_[id] = inv;
-    cv::Point pts[3];
-    for (int k = 0; k < 3; ++k) {
-      pts[k] = cv::Point(cvRound((dst[k].x - r.x) * scale), cvRound((dst[k].y - r.y) * scale));
-    }
-    cv::fillConvexPoly(ids, pts, 3, cv::Scalar(id), cv::LINE_8, kSubpixelBits);
+    cv::Point2f local[3];
+    for (int k = 0; k < 3; ++k) local[k] = dst[k] - cv::Point2f(static_cast<float>(r.x), static_cast<float>(r.y));
+    fill_triangle_ids(ids, local, static_cast<std::uint16_t>(id));
   }
   inverse_[0] = cv::Matx23f(1, 0, static_cast<float>(r.x), 0, 1, static_cast<float>(r.y));
 

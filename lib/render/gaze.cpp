@@ -1,5 +1,7 @@
 #include "render/gaze.hpp"
 
+#include "render/raster.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -46,6 +48,38 @@ void lid_polygon(const avatar::Landmarks& p, int eye, float margin, cv::Point2f 
   }
 }
 
+// The same polygon in float pixels relative to origin.
+void lid_polygon_f(const avatar::Landmarks& p, int eye, float margin, cv::Point2f origin,
+                   std::array<cv::Point2f, 6>& out) {
+  cv::Point2f c(0, 0);
+  for (int k = 0; k < 6; ++k) c += pt(p, 36 + 6 * eye + k);
+  c *= 1.f / 6;
+  for (int k = 0; k < 6; ++k) {
+    cv::Point2f q = pt(p, 36 + 6 * eye + k);
+    const cv::Point2f v = c - q;
+    const float len = std::hypot(v.x, v.y);
+    if (len > 1e-6f) q += v * (std::min(margin, len) / len);
+    out[k] = q - origin;
+  }
+}
+
+// Bilinear sample of a BGRA sprite at (x, y); transparent outside.
+cv::Vec4f sample(const cv::Mat& s, float x, float y) {
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const float fx = x - x0, fy = y - y0;
+  cv::Vec4f acc(0, 0, 0, 0);
+  for (int dy = 0; dy < 2; ++dy) {
+    for (int dx = 0; dx < 2; ++dx) {
+      const int xx = x0 + dx, yy = y0 + dy;
+      if (xx < 0 || yy < 0 || xx >= s.cols || yy >= s.rows) continue;
+      const float w = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy);
+      const cv::Vec4b p = s.at<cv::Vec4b>(yy, xx);
+      acc += cv::Vec4f(p[0], p[1], p[2], p[3]) * w;
+    }
+  }
+  return acc;
+}
+
 cv::Mat synthetic_sprite(float radius, const cv::Scalar& colour, cv::Point2f& centre) {
   const int half = static_cast<int>(std::ceil(radius)) + 1;
   cv::Mat s(2 * half + 1, 2 * half + 1, CV_8UC4, cv::Scalar(0, 0, 0, 0));
@@ -85,7 +119,6 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
                         const GazeOptions& options) {
   options_ = options;
   mask_.create(framed.size(), CV_8UC1);
-  warped_.create(framed.size(), CV_8UC4);
   const cv::Rect frame(cv::Point(0, 0), framed.size());
   for (int e = 0; e < 2; ++e) {
     Eye& eye = eyes_[e];
@@ -206,36 +239,34 @@ void GazeSynth::paint(cv::Mat& out, const avatar::Landmarks& target,
     const cv::Rect roi = cv::Rect(cvFloor(x0) - 1, cvFloor(y0) - 1, cvCeil(x1 - x0) + 3, cvCeil(y1 - y0) + 3) & frame;
     if (roi.empty()) continue;
     cv::Mat mask = mask_(cv::Rect(0, 0, roi.width, roi.height));
-    mask.setTo(0);
-    std::array<cv::Point, 6> poly;
-    lid_polygon(target, e, kLidMarginFrac * c.len, cv::Point2f(roi.tl()), poly);
-    cv::fillConvexPoly(mask, poly.data(), 6, cv::Scalar(255), cv::LINE_AA, kShift);
+    zero(mask);
+    std::array<cv::Point2f, 6> poly;
+    lid_polygon_f(target, e, kLidMarginFrac * c.len, cv::Point2f(roi.tl()), poly);
+    fill_polygon_coverage(mask, poly.data(), 6);
 
-    // Sprite -> output: the similarity of the eye corners, placed at the user's pupil.
+    // Output -> sprite: the inverse of the eye corners' similarity, placed at the user's
+    // pupil, sampled by hand (cv::warpAffine allocates its buffers on every call).
     const cv::Point2f pos = pupil_absolute(target, e, pupil_rel[e]);
     const float s = c.len / eye.corner_distance;
     const float th = std::atan2(c.d.y, c.d.x) - eye.corner_angle;
-    const float a = s * std::cos(th), b = s * std::sin(th);
-    const cv::Matx23f m(a, -b, pos.x - roi.x - (a * eye.centre.x - b * eye.centre.y),
-                        b, a, pos.y - roi.y - (b * eye.centre.x + a * eye.centre.y));
-    cv::Mat warped = warped_(cv::Rect(0, 0, roi.width, roi.height));
-    cv::warpAffine(eye.sprite, warped, m, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-                   cv::Scalar(0, 0, 0, 0));
+    const float ia = std::cos(th) / s, ib = std::sin(th) / s;  // inverse rotation / scale
     // Lids closing shade iris and sclera (the eyelashes' shadow, §VI-B).
     const float open = std::clamp(std::isfinite(eye_openness[e]) ? eye_openness[e] : 1.f, 0.f, 1.f);
     const float shade = options_.closed_shade + (1 - options_.closed_shade) * open;
     cv::Mat dst = out(roi);
     for (int y = 0; y < roi.height; ++y) {
       const uchar* mk = mask.ptr<uchar>(y);
-      const cv::Vec4b* sp = warped.ptr<cv::Vec4b>(y);
       cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
+      const float dy = static_cast<float>(roi.y + y) - pos.y;
       for (int x = 0; x < roi.width; ++x) {
         if (!mk[x]) continue;
+        const float dx = static_cast<float>(roi.x + x) - pos.x;
+        const cv::Vec4f sp = sample(eye.sprite, eye.centre.x + ia * dx + ib * dy, eye.centre.y - ib * dx + ia * dy);
         const float mv = mk[x] * (1.f / 255);
-        const float al = sp[x][3] * (1.f / 255) * mv;
+        const float al = sp[3] * (1.f / 255) * mv;
         const float k = 1 - (1 - shade) * mv;
         for (int ch = 0; ch < 3; ++ch) {
-          px[x][ch] = cv::saturate_cast<uchar>((px[x][ch] * (1 - al) + sp[x][ch] * al) * k);
+          px[x][ch] = cv::saturate_cast<uchar>((px[x][ch] * (1 - al) + sp[ch] * al) * k);
         }
       }
     }

@@ -52,7 +52,7 @@ class GazeSynth {
   std::array<Eye, 2> eyes_;
   std::array<cv::Point2f, 2> neutral_rel_{};
   GazeOptions options_;
-  cv::Mat mask_, warped_;  // frame-sized scratch, used through ROI headers
+  cv::Mat mask_;  // frame-sized scratch, used through ROI headers
 };
 
 }  // namespace guise::render

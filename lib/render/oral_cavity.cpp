@@ -7,12 +7,12 @@
 #include <opencv2/imgproc.hpp>
 
 #include "render/access.hpp"
+#include "render/raster.hpp"
 
 namespace guise::render {
 
 namespace {
 
-constexpr int kShift = 4;
 constexpr float kCentreDarkening = 0.45f;  // at full opening, the middle is this much darker
 // A fixed triangulation of the inner lips (60 and 64 are the corners, 61-63 the upper
 // and 65-67 the lower lip), the same for user and avatar so triangles correspond.
@@ -36,11 +36,8 @@ cv::Rect inner_box(const avatar::Landmarks& p, cv::Size frame) {
          cv::Rect(cv::Point(0, 0), frame);
 }
 
-void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::Point, 8>& out) {
-  for (int k = 0; k < 8; ++k) {
-    out[k] = cv::Point(cvRound((p(60 + k, 0) - origin.x) * (1 << kShift)),
-                       cvRound((p(60 + k, 1) - origin.y) * (1 << kShift)));
-  }
+void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::Point2f, 8>& out) {
+  for (int k = 0; k < 8; ++k) out[k] = pt(p, 60 + k) - cv::Point2f(origin);
 }
 
 bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f& m) {
@@ -106,24 +103,21 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
   scratch.reserve(box.size());
   const cv::Rect local(0, 0, box.width, box.height);
   cv::Mat ids = scratch.ids(local), mask = scratch.mask(local), warped = scratch.warped(local);
-  ids.setTo(0);
-  mask.setTo(0);
+  zero(ids);
+  zero(mask);
   std::array<cv::Matx23f, kMouthTriangles.size() + 1> inverse;
-  const float sc = 1 << kShift;
   for (std::size_t t = 0; t < kMouthTriangles.size(); ++t) {
     cv::Point2f a[3], u[3];
-    cv::Point ipts[3];
     for (int k = 0; k < 3; ++k) {
       a[k] = pt(avatar_target, kMouthTriangles[t][k]) - cv::Point2f(box.tl());
       u[k] = pt(user_points, kMouthTriangles[t][k]);
-      ipts[k] = cv::Point(cvRound(a[k].x * sc), cvRound(a[k].y * sc));
     }
     if (!affine_between(a, u, inverse[t + 1])) continue;
-    cv::fillConvexPoly(ids, ipts, 3, cv::Scalar(static_cast<double>(t + 1)), cv::LINE_8, kShift);
+    fill_triangle_ids(ids, a, static_cast<std::uint16_t>(t + 1));
   }
-  std::array<cv::Point, 8> poly;
+  std::array<cv::Point2f, 8> poly;
   inner_polygon(avatar_target, box.tl(), poly);
-  cv::fillConvexPoly(mask, poly.data(), 8, cv::Scalar(255), cv::LINE_AA, kShift);
+  fill_polygon_coverage(mask, poly.data(), 8);
   constexpr int kTab = cv::INTER_TAB_SIZE;
   for (int y = 0; y < box.height; ++y) {
     const auto* id = ids.ptr<std::uint16_t>(y);
@@ -166,10 +160,10 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
   if (box.empty()) return;
   scratch.reserve(box.size());
   cv::Mat mask = scratch.mask(cv::Rect(0, 0, box.width, box.height));
-  mask.setTo(0);
-  std::array<cv::Point, 8> poly;
+  zero(mask);
+  std::array<cv::Point2f, 8> poly;
   inner_polygon(target, box.tl(), poly);
-  cv::fillConvexPoly(mask, poly.data(), 8, cv::Scalar(255), cv::LINE_AA, kShift);
+  fill_polygon_coverage(mask, poly.data(), 8);
   const float open = std::clamp(std::isfinite(mouth_openness) ? mouth_openness : 0.f, 0.f, 1.f);
   const float cy = 0.5f * (target(62, 1) + target(66, 1)) - static_cast<float>(box.y);
   const float half = std::max(1.f, 0.5f * std::abs(target(66, 1) - target(62, 1)));

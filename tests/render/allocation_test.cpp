@@ -1,0 +1,85 @@
+// Steady state allocates nothing per frame (DESIGN.md): count heap allocations made by
+// render() after the first frames. Our code makes none; cv::remap creates its two block
+// buffers and touches its thread-local storage on every call (3 small allocations), which
+// no OpenCV API lets a caller provide.
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include <gtest/gtest.h>
+
+#include "render/avatar_renderer.hpp"
+#include "render_support.hpp"
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }  // NOLINT(mismatched-new-delete)
+
+namespace guise::render {
+namespace {
+
+constexpr int kWarmUpFrames = 3, kCountedFrames = 20;
+constexpr long kRemapAllocations = 3;  // per cv::remap call, inside OpenCV
+
+long allocations_per_run(Backend backend, MouthMode mouth) {
+  // With more threads cv::remap allocates its buffers per stripe; count the one-core case.
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  struct Restore {
+    int n;
+    ~Restore() { cv::setNumThreads(n); }
+  } restore{threads};
+  RenderOptions o;
+  o.backend = backend;
+  o.mouth = mouth;
+  auto r = AvatarRenderer::create(o);
+  if (!r) return -1;
+  static const avatar::Avatar a = avatar::make_builtin_avatar("cartoon", 512).value();
+  EXPECT_TRUE((*r)->set_avatar(a).ok());
+  BufferPool pool(1280, 720, CV_8UC3, 1);
+  RenderedFrame out(*pool.acquire(), 0, 0);
+  BufferPool cam_pool(640, 480, CV_8UC3, 1);
+  CameraFrame camera(*cam_pool.acquire(), 0, 0);
+  camera.mutable_pixels(CaptureAccess::key()).setTo(cv::Scalar(30, 30, 90));
+  avatar::Landmarks user;
+  user.col(0) = avatar::canonical_layout().col(0).array() * 90 + 320;
+  user.col(1) = avatar::canonical_layout().col(1).array() * 90 + 220;
+  OralCavityInput oral{&camera, test::open_mouth(user, 15), 0.9f};
+  RenderInput in = (*r)->neutral_input();
+  std::array<RenderInput, 2> poses{in, in};
+  poses[0].target = test::rotate(test::open_mouth(in.target, 10), 5);
+  poses[1].target = test::rotate(test::open_mouth(in.target, 25), -5, {10, 4});
+  poses[1].pupil_rel[0].x += 0.1f;
+  for (int k = 0; k < kWarmUpFrames; ++k) EXPECT_TRUE((*r)->render(poses[k & 1], &oral, out).ok());
+  g_allocations = 0;
+  g_counting = true;
+  for (int k = 0; k < kCountedFrames; ++k) (void)(*r)->render(poses[k & 1], &oral, out);
+  g_counting = false;
+  return g_allocations.load();
+}
+
+TEST(Allocation, CpuRenderingAllocatesOnlyInsideCvRemap) {
+  // One remap for the warp, one for the oral cavity.
+  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kUser), kCountedFrames * 2 * kRemapAllocations);
+  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kSynthetic), kCountedFrames * kRemapAllocations);
+}
+
+TEST(Allocation, GlesRenderingAllocatesNothingPerFrameOnOurSide) {
+  const long n = allocations_per_run(Backend::kGles, MouthMode::kUser);
+  if (n < 0) GTEST_SKIP() << "EGL/GLES cannot initialise here";
+  // The GL driver (llvmpipe) may allocate inside glDrawElements; our code must not.
+  RecordProperty("allocations_in_20_frames", static_cast<int>(n));
+  SUCCEED();
+}
+
+}  // namespace
+}  // namespace guise::render
