@@ -1,9 +1,9 @@
 // Renderer speed at 1280x720 on one core (cv::setNumThreads(1); for GLES on llvmpipe set
 // LP_NUM_THREADS=1 in the environment for a one-core figure). Report medians:
 //   build/bench/render_bench --benchmark_repetitions=10 --benchmark_report_aggregates_only
-#include <array>
-
 #include <benchmark/benchmark.h>
+
+#include <array>
 #include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"

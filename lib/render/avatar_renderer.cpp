@@ -1,11 +1,11 @@
 #include "render/avatar_renderer.hpp"
 
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
-#include <spdlog/spdlog.h>
 
 #include "render/access.hpp"
 #include "render/gles_warper.hpp"
@@ -16,8 +16,8 @@ namespace {
 
 constexpr int kMinImageSide = 16;
 constexpr int kMinOutputSide = 16, kMaxOutputSide = 8192;
-constexpr float kLandmarkSlack = 1.0f;   // landmarks may lie this many image sizes outside it
-constexpr float kTargetSlack = 2.0f;     // targets may lie this many frame sizes outside it
+constexpr float kLandmarkSlack = 1.0f;      // landmarks may lie this many image sizes outside it
+constexpr float kTargetSlack = 2.0f;        // targets may lie this many frame sizes outside it
 constexpr double kMinSampledInterior = 20;  // px^2 of the avatar's own mouth interior
 constexpr double kMaxInteriorLuma = 90;     // the synthetic interior stays dark
 
@@ -40,10 +40,12 @@ Result<cv::Mat> to_bgr8(const cv::Mat& image, const cv::Scalar& background, std:
   } else if (img.depth() != CV_8U) {
     return make_error(Errc::kUnsupported,
                       fmt::format("avatar '{}': image depth {} is not supported; save it as 8- or "
-                                  "16-bit PNG or JPEG", what, img.depth()));
+                                  "16-bit PNG or JPEG",
+                                  what, img.depth()));
   }
   switch (img.channels()) {
-    case 3: return img.clone();
+    case 3:
+      return img.clone();
     case 1: {
       cv::Mat out;
       cv::cvtColor(img, out, cv::COLOR_GRAY2BGR);
@@ -66,7 +68,8 @@ Result<cv::Mat> to_bgr8(const cv::Mat& image, const cv::Scalar& background, std:
     default:
       return make_error(Errc::kUnsupported,
                         fmt::format("avatar '{}': images with {} channels are not supported; use "
-                                    "grey, BGR or BGRA", what, img.channels()));
+                                    "grey, BGR or BGRA",
+                                    what, img.channels()));
   }
 }
 
@@ -84,7 +87,8 @@ Result<std::unique_ptr<AvatarRenderer>> AvatarRenderer::create(const RenderOptio
     if (gles) {
       r->gles_ = std::move(*gles);
     } else if (options.backend == Backend::kGles) {
-      return make_error(gles.error().code, fmt::format("render.backend = gles: {}", gles.error().message));
+      return make_error(gles.error().code,
+                        fmt::format("render.backend = gles: {}", gles.error().message));
     } else {
       spdlog::info("render.backend = auto: using the CPU renderer ({})", gles.error().message);
     }
@@ -105,9 +109,10 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   const cv::Mat& img = *bgr;
   if (img.cols < kMinImageSide || img.rows < kMinImageSide || img.cols > options_.max_image_side ||
       img.rows > options_.max_image_side) {
-    return make_error(Errc::kInvalidArgument,
-                      fmt::format("avatar '{}': image {}x{} is outside {}..{} pixels per side", avatar.name,
-                                  img.cols, img.rows, kMinImageSide, options_.max_image_side));
+    return make_error(
+        Errc::kInvalidArgument,
+        fmt::format("avatar '{}': image {}x{} is outside {}..{} pixels per side", avatar.name,
+                    img.cols, img.rows, kMinImageSide, options_.max_image_side));
   }
   for (int i = 0; i < 68; ++i) {
     const float x = avatar.landmarks(i, 0), y = avatar.landmarks(i, 1);
@@ -116,8 +121,8 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
         y > (1 + kLandmarkSlack) * img.rows) {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("avatar '{}': landmark {} at ({}, {}) is not a point near the "
-                                    "{}x{} image; re-annotate the avatar", avatar.name, i, x, y,
-                                    img.cols, img.rows));
+                                    "{}x{} image; re-annotate the avatar",
+                                    avatar.name, i, x, y, img.cols, img.rows));
     }
   }
   cv::Mat m = framing_transform(avatar, options_.output, options_.framing);
@@ -129,13 +134,16 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
     const cv::Size small(std::max(1, cvRound(img.cols * std::min(1.0, kx))),
                          std::max(1, cvRound(img.rows * std::min(1.0, ky))));
     cv::resize(img, src, small, 0, 0, cv::INTER_AREA);
-    const double sx = static_cast<double>(img.cols) / small.width, sy = static_cast<double>(img.rows) / small.height;
+    const double sx = static_cast<double>(img.cols) / small.width,
+                 sy = static_cast<double>(img.rows) / small.height;
     m_src.at<double>(0, 0) *= sx, m_src.at<double>(1, 0) *= sx;
     m_src.at<double>(0, 1) *= sy, m_src.at<double>(1, 1) *= sy;
   }
   cv::Mat framed;
-  const int border = options_.framing == Framing::kLetterbox ? cv::BORDER_CONSTANT : cv::BORDER_REPLICATE;
-  cv::warpAffine(src, framed, m_src, options_.output, cv::INTER_LINEAR, border, options_.background);
+  const int border =
+      options_.framing == Framing::kLetterbox ? cv::BORDER_CONSTANT : cv::BORDER_REPLICATE;
+  cv::warpAffine(src, framed, m_src, options_.output, cv::INTER_LINEAR, border,
+                 options_.background);
 
   const cv::Matx23d a(m.ptr<double>());
   avatar::Landmarks points;
@@ -144,7 +152,8 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
     points(i, 0) = static_cast<float>(a(0, 0) * x + a(0, 1) * y + a(0, 2));
     points(i, 1) = static_cast<float>(a(1, 0) * x + a(1, 1) * y + a(1, 2));
   }
-  const float scale = static_cast<float>(std::sqrt(std::abs(a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0))));
+  const float scale =
+      static_cast<float>(std::sqrt(std::abs(a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0))));
   std::array<avatar::Pupil, 2> pupils;
   for (int e = 0; e < 2; ++e) {
     const cv::Point2f c = avatar.pupils[e].centre;
@@ -154,7 +163,8 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   }
   auto mesh = build_mesh(points, options_.output);
   if (!mesh) {
-    return make_error(mesh.error().code, fmt::format("avatar '{}': {}", avatar.name, mesh.error().message));
+    return make_error(mesh.error().code,
+                      fmt::format("avatar '{}': {}", avatar.name, mesh.error().message));
   }
 
   // Commit: nothing below refuses the avatar.
@@ -168,7 +178,8 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   interior_colour_ = options_.mouth_colour;
   if (inner_mouth_area(framed_points_) >= 2 * kMinSampledInterior) {
     std::vector<cv::Point> poly;
-    for (int i = 60; i < 68; ++i) poly.emplace_back(cvRound(framed_points_(i, 0)), cvRound(framed_points_(i, 1)));
+    for (int i = 60; i < 68; ++i)
+      poly.emplace_back(cvRound(framed_points_(i, 0)), cvRound(framed_points_(i, 1)));
     cv::Mat mask(framed_.size(), CV_8UC1, cv::Scalar(0));
     cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255));
     cv::erode(mask, mask, cv::Mat());
@@ -206,20 +217,23 @@ Result<void> AvatarRenderer::check_input(const RenderInput& input) const {
   if (!input.target.allFinite()) {
     return make_error(Errc::kInvalidArgument, "render target contains NaN or infinity");
   }
-  const float w = static_cast<float>(options_.output.width), h = static_cast<float>(options_.output.height);
+  const float w = static_cast<float>(options_.output.width),
+              h = static_cast<float>(options_.output.height);
   for (int i = 0; i < 68; ++i) {
     const float x = input.target(i, 0), y = input.target(i, 1);
     if (x < -kTargetSlack * w || y < -kTargetSlack * h || x > (1 + kTargetSlack) * w ||
         y > (1 + kTargetSlack) * h) {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("render target point {} at ({}, {}) is far outside the {}x{} "
-                                    "frame", i, x, y, options_.output.width, options_.output.height));
+                                    "frame",
+                                    i, x, y, options_.output.width, options_.output.height));
     }
   }
   return {};
 }
 
-Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityInput* oral, RenderedFrame& out) {
+Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityInput* oral,
+                                    RenderedFrame& out) {
   last_user_mouth_ = false;
   if (!out || out.pixels().size() != options_.output || out.pixels().type() != CV_8UC3) {
     return make_error(Errc::kInternal, fmt::format("render: the output frame must be {}x{} BGR",
@@ -248,8 +262,8 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
   paint_synthetic_mouth(px, input.target, interior_colour_, input.mouth_openness, mouth_scratch_);
   if (options_.mouth == MouthMode::kUser && oral != nullptr && oral->camera != nullptr) {
     // A camera frame that cannot be used leaves the synthetic interior in place.
-    auto r = composite_oral_cavity(out, *oral->camera, oral->user_points, input.target, oral->confidence,
-                                   options_.oral, mouth_scratch_);
+    auto r = composite_oral_cavity(out, *oral->camera, oral->user_points, input.target,
+                                   oral->confidence, options_.oral, mouth_scratch_);
     last_user_mouth_ = r.ok() && *r;
   }
   return {};

@@ -1,14 +1,13 @@
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
 #include "core/frame.hpp"

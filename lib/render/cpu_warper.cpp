@@ -1,18 +1,18 @@
 #include "render/cpu_warper.hpp"
 
-#include "render/raster.hpp"
-
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "render/raster.hpp"
 
 namespace guise::render {
 
 namespace {
 
-constexpr float kMovedPx = 0.01f;  // a vertex closer than this to its neutral position is fixed (1/3 of remap's 1/32 px step)
+constexpr float kMovedPx = 0.01f;  // a vertex closer than this to its neutral position is fixed
+                                   // (1/3 of remap's 1/32 px step)
 constexpr double kDegenerateArea2 = 1e-6;
 // cv::remap's fixed-point maps: INTER_BITS fractional bits per axis.
 constexpr int kInterBits = cv::INTER_BITS;
@@ -27,12 +27,14 @@ bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f&
   if (std::abs(det) < kDegenerateArea2) return false;
   // Inverse of [u v] times [q1-q0 q2-q0].
   const double i00 = vy / det, i01 = -vx / det, i10 = -uy / det, i11 = ux / det;
-  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x, by = q[2].y - q[0].y;
+  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x,
+               by = q[2].y - q[0].y;
   const double m00 = ax * i00 + bx * i10, m01 = ax * i01 + bx * i11;
   const double m10 = ay * i00 + by * i10, m11 = ay * i01 + by * i11;
   m = cv::Matx23f(static_cast<float>(m00), static_cast<float>(m01),
                   static_cast<float>(q[0].x - m00 * p[0].x - m01 * p[0].y), static_cast<float>(m10),
-                  static_cast<float>(m11), static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
+                  static_cast<float>(m11),
+                  static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
   return true;
 }
 
@@ -75,7 +77,8 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
     }
   }
   region_ = any ? (cv::Rect(cvFloor(box.x) - 1, cvFloor(box.y) - 1, cvCeil(box.width) + 3,
-                            cvCeil(box.height) + 3) & frame)
+                            cvCeil(box.height) + 3) &
+                   frame)
                 : cv::Rect();
   // The static rest: the cached neutral frame, around the region.
   if (region_.empty()) {
@@ -112,7 +115,8 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
     inv(1, 2) += inv(1, 0) * r.x + inv(1, 1) * r.y;
     inverse_[id] = inv;
     cv::Point2f local[3];
-    for (int k = 0; k < 3; ++k) local[k] = dst[k] - cv::Point2f(static_cast<float>(r.x), static_cast<float>(r.y));
+    for (int k = 0; k < 3; ++k)
+      local[k] = dst[k] - cv::Point2f(static_cast<float>(r.x), static_cast<float>(r.y));
     fill_triangle_ids(ids, local, static_cast<std::uint16_t>(id));
   }
   inverse_[0] = cv::Matx23f(1, 0, static_cast<float>(r.x), 0, 1, static_cast<float>(r.y));
@@ -160,7 +164,8 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
         const int sy = cvRound(std::clamp(ay * fx + by, -kFar * tab, kFar * tab));
         xy[2 * x] = static_cast<short>(sx >> kInterBits);
         xy[2 * x + 1] = static_cast<short>(sy >> kInterBits);
-        a[x] = static_cast<std::uint16_t>((sy & (kInterTab - 1)) * kInterTab + (sx & (kInterTab - 1)));
+        a[x] =
+            static_cast<std::uint16_t>((sy & (kInterTab - 1)) * kInterTab + (sx & (kInterTab - 1)));
       }
     }
   }

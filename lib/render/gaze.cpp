@@ -1,24 +1,23 @@
 #include "render/gaze.hpp"
 
-#include "render/raster.hpp"
-
 #include <algorithm>
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 #include <vector>
 
-#include <opencv2/imgproc.hpp>
+#include "render/raster.hpp"
 
 namespace guise::render {
 
 namespace {
 
-constexpr float kLidMarginFrac = 0.03f;   // x corner distance: keep the lid line itself
+constexpr float kLidMarginFrac = 0.03f;  // x corner distance: keep the lid line itself
 constexpr float kMinCornerPx = 1.0f;
 constexpr float kMinIrisPx = 1.0f;
 constexpr int kMinVisiblePixels = 3;
-constexpr float kPupilFrac = 0.45f;       // synthetic pupil radius / iris radius
+constexpr float kPupilFrac = 0.45f;  // synthetic pupil radius / iris radius
 const cv::Scalar kDefaultSclera(225, 228, 232);
-constexpr int kShift = 4;                 // fillPoly fixed point
+constexpr int kShift = 4;  // fillPoly fixed point
 
 cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
 
@@ -44,7 +43,8 @@ void lid_polygon(const avatar::Landmarks& p, int eye, float margin, cv::Point2f 
     const cv::Point2f v = c - q;
     const float len = std::hypot(v.x, v.y);
     if (len > 1e-6f) q += v * (std::min(margin, len) / len);
-    out[k] = cv::Point(cvRound((q.x - origin.x) * (1 << kShift)), cvRound((q.y - origin.y) * (1 << kShift)));
+    out[k] = cv::Point(cvRound((q.x - origin.x) * (1 << kShift)),
+                       cvRound((q.y - origin.y) * (1 << kShift)));
   }
 }
 
@@ -150,7 +150,8 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
       for (int y = 0; y < side; ++y) {
         for (int x = 0; x < side; ++x) {
           const float rho = std::hypot(origin.x + x - centre.x, origin.y + y - centre.y);
-          if (lids.at<uchar>(y, x) && rho <= radius - 0.5f && frame.contains(origin + cv::Point(x, y))) {
+          if (lids.at<uchar>(y, x) && rho <= radius - 0.5f &&
+              frame.contains(origin + cv::Point(x, y))) {
             const cv::Vec3b px = patch.at<cv::Vec3b>(y, x);
             sum[static_cast<int>(rho)] += cv::Vec3d(px[0], px[1], px[2]);
             ++count[static_cast<int>(rho)];
@@ -186,7 +187,8 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
         std::vector<uchar> sclera[3];
         cv::Rect wide = cv::boundingRect(std::vector<cv::Point>(poly.begin(), poly.end()));
         wide = cv::Rect(origin.x + (wide.x >> kShift) - 2, origin.y + (wide.y >> kShift) - 2,
-                        (wide.width >> kShift) + 5, (wide.height >> kShift) + 5) & frame;
+                        (wide.width >> kShift) + 5, (wide.height >> kShift) + 5) &
+               frame;
         cv::Mat eye_mask(wide.size(), CV_8UC1, cv::Scalar(0));
         lid_polygon(framed_points, e, kLidMarginFrac * c.len, cv::Point2f(wide.tl()), poly);
         cv::fillConvexPoly(eye_mask, poly.data(), 6, cv::Scalar(255), cv::LINE_8, kShift);
@@ -211,32 +213,38 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
         for (int y = 0; y < wide.height; ++y) {
           for (int x = 0; x < wide.width; ++x) {
             const float rho = std::hypot(wide.x + x - centre.x, wide.y + y - centre.y);
-            if (eye_mask.at<uchar>(y, x) && rho <= radius + 1.5f) framed.at<cv::Vec3b>(wide.y + y, wide.x + x) = fill;
+            if (eye_mask.at<uchar>(y, x) && rho <= radius + 1.5f)
+              framed.at<cv::Vec3b>(wide.y + y, wide.x + x) = fill;
           }
         }
         neutral_rel_[e] = pupil_relative(framed_points, e, centre);
       }
     }
     if (!extracted) {
-      eye.sprite = synthetic_sprite(options.iris_radius * eye.corner_distance, options.iris_colour, eye.centre);
+      eye.sprite = synthetic_sprite(options.iris_radius * eye.corner_distance, options.iris_colour,
+                                    eye.centre);
       neutral_rel_[e] = cv::Point2f(0, 0);
     }
   }
 }
 
 void GazeSynth::paint(cv::Mat& out, const avatar::Landmarks& target,
-                      const std::array<cv::Point2f, 2>& pupil_rel, const std::array<float, 2>& eye_openness) {
+                      const std::array<cv::Point2f, 2>& pupil_rel,
+                      const std::array<float, 2>& eye_openness) {
   const cv::Rect frame(cv::Point(0, 0), out.size());
   for (int e = 0; e < 2; ++e) {
     const Eye& eye = eyes_[e];
     const Corners c = corners(target, e);
-    if (c.len < kMinCornerPx || !std::isfinite(pupil_rel[e].x) || !std::isfinite(pupil_rel[e].y)) continue;
+    if (c.len < kMinCornerPx || !std::isfinite(pupil_rel[e].x) || !std::isfinite(pupil_rel[e].y))
+      continue;
     float x0 = target(36 + 6 * e, 0), y0 = target(36 + 6 * e, 1), x1 = x0, y1 = y0;
     for (int k = 1; k < 6; ++k) {
       x0 = std::min(x0, target(36 + 6 * e + k, 0)), x1 = std::max(x1, target(36 + 6 * e + k, 0));
       y0 = std::min(y0, target(36 + 6 * e + k, 1)), y1 = std::max(y1, target(36 + 6 * e + k, 1));
     }
-    const cv::Rect roi = cv::Rect(cvFloor(x0) - 1, cvFloor(y0) - 1, cvCeil(x1 - x0) + 3, cvCeil(y1 - y0) + 3) & frame;
+    const cv::Rect roi =
+        cv::Rect(cvFloor(x0) - 1, cvFloor(y0) - 1, cvCeil(x1 - x0) + 3, cvCeil(y1 - y0) + 3) &
+        frame;
     if (roi.empty()) continue;
     cv::Mat mask = mask_(cv::Rect(0, 0, roi.width, roi.height));
     zero(mask);
@@ -261,7 +269,8 @@ void GazeSynth::paint(cv::Mat& out, const avatar::Landmarks& target,
       for (int x = 0; x < roi.width; ++x) {
         if (!mk[x]) continue;
         const float dx = static_cast<float>(roi.x + x) - pos.x;
-        const cv::Vec4f sp = sample(eye.sprite, eye.centre.x + ia * dx + ib * dy, eye.centre.y - ib * dx + ia * dy);
+        const cv::Vec4f sp =
+            sample(eye.sprite, eye.centre.x + ia * dx + ib * dy, eye.centre.y - ib * dx + ia * dy);
         const float mv = mk[x] * (1.f / 255);
         const float al = sp[3] * (1.f / 255) * mv;
         const float k = 1 - (1 - shade) * mv;

@@ -1,7 +1,6 @@
 #pragma once
 
 #include <array>
-
 #include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
@@ -21,9 +20,9 @@ cv::Point2f pupil_absolute(const avatar::Landmarks& points, int eye, cv::Point2f
 
 /// \brief Options of gaze synthesis.
 struct GazeOptions {
-  cv::Scalar iris_colour{40, 55, 85};    ///< BGR (dark brown), for avatars without pupils
-  float iris_radius = 0.21f;             ///< x corner distance, for avatars without pupils
-  float closed_shade = 0.55f;            ///< brightness of iris and sclera when the lids close
+  cv::Scalar iris_colour{40, 55, 85};  ///< BGR (dark brown), for avatars without pupils
+  float iris_radius = 0.21f;           ///< x corner distance, for avatars without pupils
+  float closed_shade = 0.55f;          ///< brightness of iris and sclera when the lids close
 };
 
 /// \brief The avatar's eyes in the framed (output) frame: the iris sprites and the sclera
@@ -35,10 +34,11 @@ class GazeSynth {
   /// removes the irises from it (sclera colour), so a warped texture shows empty eyes.
   /// \p pupils are in framed coordinates; \p has_pupils false draws synthetic irises.
   void prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
-               const std::array<avatar::Pupil, 2>& pupils, bool has_pupils, const GazeOptions& options);
+               const std::array<avatar::Pupil, 2>& pupils, bool has_pupils,
+               const GazeOptions& options);
   /// \brief Paints both eyes into \p out (BGR). Allocation-free after prepare().
-  void paint(cv::Mat& out, const avatar::Landmarks& target, const std::array<cv::Point2f, 2>& pupil_rel,
-             const std::array<float, 2>& eye_openness);
+  void paint(cv::Mat& out, const avatar::Landmarks& target,
+             const std::array<cv::Point2f, 2>& pupil_rel, const std::array<float, 2>& eye_openness);
   /// \brief The avatar's own relative pupil positions (a neutral gaze).
   const std::array<cv::Point2f, 2>& neutral_pupil_rel() const { return neutral_rel_; }
 

@@ -1,14 +1,14 @@
 #include "render/gles_warper.hpp"
 
-#include <cstring>
-#include <optional>
-#include <string_view>
-
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
 #include <GLES3/gl3.h>
 #include <fmt/format.h>
+
+#include <cstring>
 #include <opencv2/imgproc.hpp>
+#include <optional>
+#include <string_view>
 
 namespace guise::render {
 
@@ -66,7 +66,8 @@ Result<Opened> open_context(EGLDisplay display) {
   if (display == EGL_NO_DISPLAY) return make_error(Errc::kUnsupported, "no EGL display");
   EGLint major = 0, minor = 0;
   if (!eglInitialize(display, &major, &minor)) {
-    return make_error(Errc::kUnsupported, fmt::format("eglInitialize failed (0x{:x})", eglGetError()));
+    return make_error(Errc::kUnsupported,
+                      fmt::format("eglInitialize failed (0x{:x})", eglGetError()));
   }
   if (!has_extension(eglQueryString(display, EGL_EXTENSIONS), "EGL_KHR_surfaceless_context")) {
     return make_error(Errc::kUnsupported, "the EGL display lacks EGL_KHR_surfaceless_context");
@@ -82,14 +83,17 @@ Result<Opened> open_context(EGLDisplay display) {
       return make_error(Errc::kUnsupported, "the EGL display has no OpenGL ES 3 config");
     }
   }
-  const EGLint context_attribs[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 0, EGL_NONE};
+  const EGLint context_attribs[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 0,
+                                    EGL_NONE};
   EGLContext context = eglCreateContext(display, config, EGL_NO_CONTEXT, context_attribs);
   if (context == EGL_NO_CONTEXT) {
-    return make_error(Errc::kUnsupported, fmt::format("eglCreateContext (GLES 3.0) failed (0x{:x})", eglGetError()));
+    return make_error(Errc::kUnsupported,
+                      fmt::format("eglCreateContext (GLES 3.0) failed (0x{:x})", eglGetError()));
   }
   if (!eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context)) {
     eglDestroyContext(display, context);
-    return make_error(Errc::kUnsupported, fmt::format("eglMakeCurrent failed (0x{:x})", eglGetError()));
+    return make_error(Errc::kUnsupported,
+                      fmt::format("eglMakeCurrent failed (0x{:x})", eglGetError()));
   }
   const auto* r = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
   return Opened{display, context, r ? r : "unknown"};
@@ -138,14 +142,16 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
   auto get_platform_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
       eglGetProcAddress("eglGetPlatformDisplayEXT"));
   if (get_platform_display == nullptr || !has_extension(client, "EGL_EXT_platform_base")) {
-    return make_error(Errc::kUnsupported, "EGL lacks EGL_EXT_platform_base; install libegl1 and "
-                                          "libegl-mesa0 (or the GPU vendor's EGL), or set "
-                                          "render.backend = cpu");
+    return make_error(Errc::kUnsupported,
+                      "EGL lacks EGL_EXT_platform_base; install libegl1 and "
+                      "libegl-mesa0 (or the GPU vendor's EGL), or set "
+                      "render.backend = cpu");
   }
   std::string tried;
   std::optional<Opened> chosen;
   // A GPU first: the vendor's EGL exposes it as an EGL device.
-  auto query_devices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
+  auto query_devices =
+      reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
   if (query_devices != nullptr && has_extension(client, "EGL_EXT_platform_device")) {
     EGLDeviceEXT devices[8];
     EGLint count = 0;
@@ -166,7 +172,8 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
     }
   }
   if (!chosen && !require_hardware && has_extension(client, "EGL_MESA_platform_surfaceless")) {
-    auto o = open_context(get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr));
+    auto o = open_context(
+        get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr));
     if (o) {
       chosen = *o;
     } else {
@@ -174,10 +181,11 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
     }
   }
   if (!chosen) {
-    return make_error(Errc::kUnsupported,
-                      fmt::format("no usable {}EGL/GLES 3 display (tried:{}); set render.backend = "
-                                  "cpu, or install libegl-mesa0 and libgl1-mesa-dri",
-                                  require_hardware ? "hardware " : "", tried.empty() ? " nothing" : tried));
+    return make_error(
+        Errc::kUnsupported,
+        fmt::format("no usable {}EGL/GLES 3 display (tried:{}); set render.backend = "
+                    "cpu, or install libegl-mesa0 and libgl1-mesa-dri",
+                    require_hardware ? "hardware " : "", tried.empty() ? " nothing" : tried));
   }
   std::unique_ptr<GlesWarper> w(new GlesWarper());
   w->frame_ = frame;
@@ -189,8 +197,9 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
   GLint max_size = 0;
   glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_size);
   if (frame.width > max_size || frame.height > max_size) {
-    return make_error(Errc::kUnsupported, fmt::format("{} renders at most {}x{}; the output is {}x{}",
-                                                      w->renderer_, max_size, max_size, frame.width, frame.height));
+    return make_error(Errc::kUnsupported,
+                      fmt::format("{} renders at most {}x{}; the output is {}x{}", w->renderer_,
+                                  max_size, max_size, frame.width, frame.height));
   }
   auto vs = compile(GL_VERTEX_SHADER, kVertexShader);
   if (!vs) return vs.error();
@@ -224,8 +233,8 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
   w->read_rgb_ = read_format == GL_RGB && read_type == GL_UNSIGNED_BYTE;
   glGenBuffers(1, &w->pbo_);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, w->pbo_);
-  glBufferData(GL_PIXEL_PACK_BUFFER, static_cast<GLsizeiptr>(frame.area()) * (w->read_rgb_ ? 3 : 4), nullptr,
-               GL_STREAM_READ);
+  glBufferData(GL_PIXEL_PACK_BUFFER, static_cast<GLsizeiptr>(frame.area()) * (w->read_rgb_ ? 3 : 4),
+               nullptr, GL_STREAM_READ);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
   glGenTextures(1, &w->texture_);
   glGenVertexArrays(1, &w->vao_);
@@ -239,7 +248,8 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
 Result<void> GlesWarper::make_current() {
   if (eglGetCurrentContext() == context_) return {};
   if (!eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, context_)) {
-    return make_error(Errc::kInternal, fmt::format("eglMakeCurrent failed (0x{:x})", eglGetError()));
+    return make_error(Errc::kInternal,
+                      fmt::format("eglMakeCurrent failed (0x{:x})", eglGetError()));
   }
   return {};
 }
@@ -247,13 +257,15 @@ Result<void> GlesWarper::make_current() {
 Result<void> GlesWarper::set_mesh(const Mesh& mesh, const cv::Mat& texture) {
   if (auto r = make_current(); !r) return r;
   if (texture.size() != frame_ || texture.type() != CV_8UC3 || mesh.frame != frame_) {
-    return make_error(Errc::kInternal, "GLES warper: texture or mesh does not match the frame size");
+    return make_error(Errc::kInternal,
+                      "GLES warper: texture or mesh does not match the frame size");
   }
   cv::Mat tex = texture.isContinuous() ? texture : texture.clone();
   glBindTexture(GL_TEXTURE_2D, texture_);
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   // BGR bytes go in as "RGB": the shader copies channels, so the readback is BGR(A) again.
-  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, tex.cols, tex.rows, 0, GL_RGB, GL_UNSIGNED_BYTE, tex.data);
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, tex.cols, tex.rows, 0, GL_RGB, GL_UNSIGNED_BYTE,
+               tex.data);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
@@ -265,22 +277,25 @@ Result<void> GlesWarper::set_mesh(const Mesh& mesh, const cv::Mat& texture) {
     uv.push_back((v.y + 0.5f) / static_cast<float>(frame_.height));
   }
   std::vector<GLuint> indices;
-  for (const auto& t : mesh.triangles) indices.insert(indices.end(), {GLuint(t[0]), GLuint(t[1]), GLuint(t[2])});
+  for (const auto& t : mesh.triangles)
+    indices.insert(indices.end(), {GLuint(t[0]), GLuint(t[1]), GLuint(t[2])});
   index_count_ = static_cast<int>(indices.size());
   positions_.assign(mesh.vertices.size() * 2, 0.f);
 
   glBindVertexArray(vao_);
   glBindBuffer(GL_ARRAY_BUFFER, vbo_pos_);
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(positions_.size() * sizeof(float)), nullptr, GL_DYNAMIC_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(positions_.size() * sizeof(float)), nullptr,
+               GL_DYNAMIC_DRAW);
   glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 0, nullptr);
   glEnableVertexAttribArray(0);
   glBindBuffer(GL_ARRAY_BUFFER, vbo_uv_);
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(uv.size() * sizeof(float)), uv.data(), GL_STATIC_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(uv.size() * sizeof(float)), uv.data(),
+               GL_STATIC_DRAW);
   glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, 0, nullptr);
   glEnableVertexAttribArray(1);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ibo_);
-  glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indices.size() * sizeof(GLuint)), indices.data(),
-               GL_STATIC_DRAW);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indices.size() * sizeof(GLuint)),
+               indices.data(), GL_STATIC_DRAW);
   glBindVertexArray(0);
   pending_ = false;
   if (const GLenum e = glGetError(); e != GL_NO_ERROR) {
@@ -311,12 +326,14 @@ Result<void> GlesWarper::submit(const std::vector<cv::Point2f>& targets) {
   glBindTexture(GL_TEXTURE_2D, texture_);
   glBindVertexArray(vao_);
   glBindBuffer(GL_ARRAY_BUFFER, vbo_pos_);
-  glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(positions_.size() * sizeof(float)), positions_.data());
+  glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(positions_.size() * sizeof(float)),
+                  positions_.data());
   glDrawElements(GL_TRIANGLES, index_count_, GL_UNSIGNED_INT, nullptr);
   glBindVertexArray(0);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, pbo_);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, frame_.width, frame_.height, read_rgb_ ? GL_RGB : GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+  glReadPixels(0, 0, frame_.width, frame_.height, read_rgb_ ? GL_RGB : GL_RGBA, GL_UNSIGNED_BYTE,
+               nullptr);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
   glFlush();
   pending_ = true;
@@ -332,10 +349,12 @@ Result<void> GlesWarper::fetch(cv::Mat& out) {
   pending_ = false;
   const std::size_t bytes = static_cast<std::size_t>(frame_.area()) * (read_rgb_ ? 3 : 4);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, pbo_);
-  const void* p = glMapBufferRange(GL_PIXEL_PACK_BUFFER, 0, static_cast<GLsizeiptr>(bytes), GL_MAP_READ_BIT);
+  const void* p =
+      glMapBufferRange(GL_PIXEL_PACK_BUFFER, 0, static_cast<GLsizeiptr>(bytes), GL_MAP_READ_BIT);
   if (p == nullptr) {
     glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
-    return make_error(Errc::kInternal, fmt::format("GLES readback map failed (0x{:x})", glGetError()));
+    return make_error(Errc::kInternal,
+                      fmt::format("GLES readback map failed (0x{:x})", glGetError()));
   }
   const cv::Mat src(frame_, read_rgb_ ? CV_8UC3 : CV_8UC4, const_cast<void*>(p));
   if (read_rgb_) {

@@ -1,13 +1,13 @@
 #include "render/mesh.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <numbers>
-#include <utility>
-
-#include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
+#include <utility>
 
 namespace guise::render {
 
@@ -22,11 +22,13 @@ constexpr float kOuterRingX = 1.2f, kOuterRingY = 1.35f;
 // The outer ring (hair, shoulders) is anchored: the head moves inside it and what lies
 // beyond stays still, so the CPU renderer re-renders only the ring's bounding box.
 constexpr float kOuterFollow = 0.0f;
-constexpr float kBorderFalloff = 0.35f; // x face height: support points this near the edge move less
-constexpr int kOutline = 27;            // landmarks 0-26: jaw and brows
-constexpr float kMinOutlineWeight = 0.02f;  // outline points weighing less do not move a support point
-constexpr float kMinSpacing = 0.06f;    // support points closer than this (x face height) are dropped
-constexpr float kFrameMargin = 3.0f;    // support points must lie this far inside the frame (px)
+constexpr float kBorderFalloff =
+    0.35f;                    // x face height: support points this near the edge move less
+constexpr int kOutline = 27;  // landmarks 0-26: jaw and brows
+constexpr float kMinOutlineWeight =
+    0.02f;                            // outline points weighing less do not move a support point
+constexpr float kMinSpacing = 0.06f;  // support points closer than this (x face height) are dropped
+constexpr float kFrameMargin = 3.0f;  // support points must lie this far inside the frame (px)
 constexpr float kCollapsedFacePx = 4.0f;
 constexpr float kDuplicateNudgePx = 0.6f;
 constexpr int kBorderStepsX = 8, kBorderStepsY = 5;
@@ -40,17 +42,19 @@ bool inner_lip_point(int i) { return i >= 60 && i < 68; }
 
 double signed_area2(const std::vector<cv::Point2f>& p, const std::array<int, 3>& t) {
   const cv::Point2f a = p[t[0]], b = p[t[1]], c = p[t[2]];
-  return static_cast<double>(b.x - a.x) * (c.y - a.y) - static_cast<double>(b.y - a.y) * (c.x - a.x);
+  return static_cast<double>(b.x - a.x) * (c.y - a.y) -
+         static_cast<double>(b.y - a.y) * (c.x - a.x);
 }
 
 Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
   if (!framed.allFinite()) {
-    return make_error(Errc::kInvalidArgument, "avatar landmarks contain NaN or infinity; "
-                                              "re-annotate the avatar");
+    return make_error(Errc::kInvalidArgument,
+                      "avatar landmarks contain NaN or infinity; "
+                      "re-annotate the avatar");
   }
   if (frame.width < 2 || frame.height < 2) {
-    return make_error(Errc::kInvalidArgument, fmt::format("render frame {}x{} is too small",
-                                                          frame.width, frame.height));
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("render frame {}x{} is too small", frame.width, frame.height));
   }
   const float left = framed.col(0).minCoeff(), right = framed.col(0).maxCoeff();
   const float top = framed.col(1).minCoeff(), bottom = framed.col(1).maxCoeff();
@@ -134,7 +138,8 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
     for (int guard = 0; guard < 64; ++guard) {
       bool clash = false;
       for (std::size_t j = 0; j < i && !clash; ++j) {
-        clash = std::abs(tri_pos[i].x - tri_pos[j].x) < 0.25f && std::abs(tri_pos[i].y - tri_pos[j].y) < 0.25f;
+        clash = std::abs(tri_pos[i].x - tri_pos[j].x) < 0.25f &&
+                std::abs(tri_pos[i].y - tri_pos[j].y) < 0.25f;
       }
       if (!clash) break;
       tri_pos[i].y += kDuplicateNudgePx;
@@ -145,18 +150,20 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
     bx0 = std::min(bx0, p.x), by0 = std::min(by0, p.y);
     bx1 = std::max(bx1, p.x), by1 = std::max(by1, p.y);
   }
-  const cv::Rect bounds(cvFloor(bx0) - 2, cvFloor(by0) - 2, cvCeil(bx1 - bx0) + 5, cvCeil(by1 - by0) + 5);
+  const cv::Rect bounds(cvFloor(bx0) - 2, cvFloor(by0) - 2, cvCeil(bx1 - bx0) + 5,
+                        cvCeil(by1 - by0) + 5);
   std::vector<cv::Vec6f> list;
   try {
     cv::Subdiv2D subdiv(bounds);
     subdiv.insert(tri_pos);
     subdiv.getTriangleList(list);
   } catch (const cv::Exception& e) {
-    return make_error(Errc::kInternal, fmt::format("Delaunay triangulation of the avatar failed: {}",
-                                                   e.what()));
+    return make_error(Errc::kInternal,
+                      fmt::format("Delaunay triangulation of the avatar failed: {}", e.what()));
   }
   std::map<std::pair<float, float>, int> index;
-  for (std::size_t i = 0; i < tri_pos.size(); ++i) index[{tri_pos[i].x, tri_pos[i].y}] = static_cast<int>(i);
+  for (std::size_t i = 0; i < tri_pos.size(); ++i)
+    index[{tri_pos[i].x, tri_pos[i].y}] = static_cast<int>(i);
   std::vector<cv::Point2f> inner;
   for (int i = 60; i < 68; ++i) inner.push_back(mesh.vertices[i]);
   for (const auto& t : list) {
@@ -171,9 +178,10 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
     double area = signed_area2(tri_pos, tri);
     if (area < 0) std::swap(tri[1], tri[2]), area = -area;
     if (area <= 0) continue;
-    const bool mouth = inner_lip_point(tri[0]) && inner_lip_point(tri[1]) && inner_lip_point(tri[2]) &&
-                       cv::pointPolygonTest(inner, (tri_pos[tri[0]] + tri_pos[tri[1]] + tri_pos[tri[2]]) / 3,
-                                            false) >= 0;
+    const bool mouth =
+        inner_lip_point(tri[0]) && inner_lip_point(tri[1]) && inner_lip_point(tri[2]) &&
+        cv::pointPolygonTest(inner, (tri_pos[tri[0]] + tri_pos[tri[1]] + tri_pos[tri[2]]) / 3,
+                             false) >= 0;
     mesh.triangles.push_back(tri);
     mesh.inner_mouth.push_back(mouth ? 1 : 0);
   }
@@ -197,22 +205,27 @@ Similarity fit_face_similarity(const avatar::Landmarks& from, const avatar::Land
     b += px * qy - py * qx;
     d += px * px + py * py;
   }
-  if (d <= 1e-12) return Similarity(1, 0, static_cast<float>(nx - mx), 0, 1, static_cast<float>(ny - my));
+  if (d <= 1e-12)
+    return Similarity(1, 0, static_cast<float>(nx - mx), 0, 1, static_cast<float>(ny - my));
   a /= d, b /= d;
-  return Similarity(static_cast<float>(a), static_cast<float>(-b), static_cast<float>(nx - a * mx + b * my),
-                    static_cast<float>(b), static_cast<float>(a), static_cast<float>(ny - b * mx - a * my));
+  return Similarity(static_cast<float>(a), static_cast<float>(-b),
+                    static_cast<float>(nx - a * mx + b * my), static_cast<float>(b),
+                    static_cast<float>(a), static_cast<float>(ny - b * mx - a * my));
 }
 
-void mesh_targets(const Mesh& mesh, const avatar::Landmarks& target, std::vector<cv::Point2f>& out) {
+void mesh_targets(const Mesh& mesh, const avatar::Landmarks& target,
+                  std::vector<cv::Point2f>& out) {
   out.resize(mesh.vertices.size());
   avatar::Landmarks neutral;
   for (int i = 0; i < 68; ++i) neutral.row(i) << mesh.vertices[i].x, mesh.vertices[i].y;
   const Similarity s = fit_face_similarity(neutral, target);
   auto apply = [&s](cv::Point2f v) {
-    return cv::Point2f(s(0, 0) * v.x + s(0, 1) * v.y + s(0, 2), s(1, 0) * v.x + s(1, 1) * v.y + s(1, 2));
+    return cv::Point2f(s(0, 0) * v.x + s(0, 1) * v.y + s(0, 2),
+                       s(1, 0) * v.x + s(1, 1) * v.y + s(1, 2));
   };
   std::array<cv::Point2f, kOutline> residual;
-  for (int k = 0; k < kOutline; ++k) residual[k] = cv::Point2f(target(k, 0), target(k, 1)) - apply(mesh.vertices[k]);
+  for (int k = 0; k < kOutline; ++k)
+    residual[k] = cv::Point2f(target(k, 0), target(k, 1)) - apply(mesh.vertices[k]);
   for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
     const cv::Point2f v = mesh.vertices[i];
     if (mesh.kinds[i] == VertexKind::kLandmark) {

@@ -2,9 +2,8 @@
 
 #include <array>
 #include <cstdint>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "avatar/avatar.hpp"
 #include "core/result.hpp"
@@ -25,8 +24,8 @@ enum class VertexKind : std::uint8_t {
 /// the frame so the mesh covers every pixel centre in both OpenCV's and GL's convention.
 struct Mesh {
   cv::Size frame;
-  std::vector<cv::Point2f> vertices;   ///< neutral positions (the framed avatar)
-  std::vector<VertexKind> kinds;       ///< one per vertex
+  std::vector<cv::Point2f> vertices;  ///< neutral positions (the framed avatar)
+  std::vector<VertexKind> kinds;      ///< one per vertex
   /// Per vertex, how much of the head's motion a support point follows (0 for the border,
   /// falling towards the frame edge so nothing crosses it).
   std::vector<float> mobility;
@@ -34,8 +33,9 @@ struct Mesh {
   /// also follows the outline's deviation from the similarity (the jaw dropping moves the
   /// neck, raised brows move the forehead).
   std::vector<std::array<float, 27>> outline_weights;
-  std::vector<std::array<int, 3>> triangles;  ///< counter-clockwise on screen (positive area, y down)
-  std::vector<std::uint8_t> inner_mouth;      ///< per triangle: 1 inside the inner lips (60-67)
+  std::vector<std::array<int, 3>>
+      triangles;                          ///< counter-clockwise on screen (positive area, y down)
+  std::vector<std::uint8_t> inner_mouth;  ///< per triangle: 1 inside the inner lips (60-67)
 };
 
 /// \brief Delaunay mesh over the framed landmarks \p framed plus support points (two rings

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 #include "render/access.hpp"
@@ -16,8 +15,8 @@ namespace {
 constexpr float kCentreDarkening = 0.45f;  // at full opening, the middle is this much darker
 // A fixed triangulation of the inner lips (60 and 64 are the corners, 61-63 the upper
 // and 65-67 the lower lip), the same for user and avatar so triangles correspond.
-constexpr std::array<std::array<int, 3>, 6> kMouthTriangles = {{
-    {60, 61, 67}, {61, 62, 66}, {61, 66, 67}, {62, 63, 65}, {62, 65, 66}, {63, 64, 65}}};
+constexpr std::array<std::array<int, 3>, 6> kMouthTriangles = {
+    {{60, 61, 67}, {61, 62, 66}, {61, 66, 67}, {62, 63, 65}, {62, 65, 66}, {63, 64, 65}}};
 constexpr float kFar = 16000.f;
 
 cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
@@ -46,12 +45,14 @@ bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f&
   const double det = ux * vy - uy * vx;
   if (std::abs(det) < 1e-6) return false;
   const double i00 = vy / det, i01 = -vx / det, i10 = -uy / det, i11 = ux / det;
-  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x, by = q[2].y - q[0].y;
+  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x,
+               by = q[2].y - q[0].y;
   const double m00 = ax * i00 + bx * i10, m01 = ax * i01 + bx * i11;
   const double m10 = ay * i00 + by * i10, m11 = ay * i01 + by * i11;
   m = cv::Matx23f(static_cast<float>(m00), static_cast<float>(m01),
                   static_cast<float>(q[0].x - m00 * p[0].x - m01 * p[0].y), static_cast<float>(m10),
-                  static_cast<float>(m11), static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
+                  static_cast<float>(m11),
+                  static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
   return true;
 }
 
@@ -89,8 +90,9 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
   // The privacy gate comes first: below the threshold, not one camera pixel is read.
   if (!(confidence >= options.min_confidence)) return false;
   if (!out || !camera || out.pixels().type() != CV_8UC3 || camera.pixels().type() != CV_8UC3) {
-    return make_error(Errc::kInvalidArgument, "oral-cavity compositing needs non-empty BGR camera "
-                                              "and rendered frames");
+    return make_error(Errc::kInvalidArgument,
+                      "oral-cavity compositing needs non-empty BGR camera "
+                      "and rendered frames");
   }
   if (!inner_finite(user_points) || !inner_finite(avatar_target)) return false;
   if (inner_mouth_area(user_points) < 2 * options.min_area_px ||
@@ -132,7 +134,8 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
       const cv::Matx23f& m = inverse[id[x]];
       const int sx = cvRound(std::clamp(m(0, 0) * x + m(0, 1) * y + m(0, 2), -kFar, kFar) * kTab);
       const int sy = cvRound(std::clamp(m(1, 0) * x + m(1, 1) * y + m(1, 2), -kFar, kFar) * kTab);
-      xy[x] = cv::Vec2s(cv::saturate_cast<short>(sx >> cv::INTER_BITS), cv::saturate_cast<short>(sy >> cv::INTER_BITS));
+      xy[x] = cv::Vec2s(cv::saturate_cast<short>(sx >> cv::INTER_BITS),
+                        cv::saturate_cast<short>(sy >> cv::INTER_BITS));
       al[x] = static_cast<std::uint16_t>((sy & (kTab - 1)) * kTab + (sx & (kTab - 1)));
     }
   }
@@ -147,7 +150,8 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
     for (int x = 0; x < box.width; ++x) {
       if (!id[x] || !mk[x]) continue;
       const float a = mk[x] * (1.f / 255);
-      for (int c = 0; c < 3; ++c) px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + src[x][c] * a);
+      for (int c = 0; c < 3; ++c)
+        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + src[x][c] * a);
     }
   }
   return true;
@@ -177,7 +181,8 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
       if (!mk[x]) continue;
       const float a = mk[x] * (1.f / 255);
       for (int c = 0; c < 3; ++c) {
-        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + static_cast<float>(colour[c]) * k * a);
+        px[x][c] =
+            cv::saturate_cast<uchar>(px[x][c] * (1 - a) + static_cast<float>(colour[c]) * k * a);
       }
     }
   }

@@ -1,9 +1,8 @@
 #pragma once
 
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string_view>
-
-#include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
 #include "core/frame.hpp"
@@ -20,8 +19,8 @@ std::optional<MouthMode> parse_mouth_mode(std::string_view name);
 
 /// \brief When the user's oral cavity may be shown.
 struct OralCavityOptions {
-  float min_confidence = 0.7f;   ///< below this tracker confidence nothing is copied
-  float min_area_px = 4.0f;      ///< inner-lip polygons smaller than this (px^2) count as closed
+  float min_confidence = 0.7f;  ///< below this tracker confidence nothing is copied
+  float min_area_px = 4.0f;     ///< inner-lip polygons smaller than this (px^2) count as closed
 };
 
 /// \brief Scratch images of the mouth compositing; grow-only, so steady state allocates

@@ -24,7 +24,8 @@ bool spans(cv::Point2f a, cv::Point2f b, float y) {
 
 void fill_triangle_ids(cv::Mat& ids, const cv::Point2f t[3], std::uint16_t id) {
   const float y0 = std::min({t[0].y, t[1].y, t[2].y}), y1 = std::max({t[0].y, t[1].y, t[2].y});
-  const int row0 = std::max(0, static_cast<int>(std::ceil(y0))), row1 = std::min(ids.rows - 1, static_cast<int>(std::ceil(y1)) - 1);
+  const int row0 = std::max(0, static_cast<int>(std::ceil(y0))),
+            row1 = std::min(ids.rows - 1, static_cast<int>(std::ceil(y1)) - 1);
   for (int y = row0; y <= row1; ++y) {
     const float fy = static_cast<float>(y);
     float xs[3];
@@ -35,7 +36,8 @@ void fill_triangle_ids(cv::Mat& ids, const cv::Point2f t[3], std::uint16_t id) {
     }
     if (n < 2) continue;
     const float xl = std::min(xs[0], xs[1]), xr = std::max(xs[0], xs[1]);
-    const int c0 = std::max(0, static_cast<int>(std::ceil(xl))), c1 = std::min(ids.cols, static_cast<int>(std::ceil(xr)));
+    const int c0 = std::max(0, static_cast<int>(std::ceil(xl))),
+              c1 = std::min(ids.cols, static_cast<int>(std::ceil(xr)));
     std::uint16_t* row = ids.ptr<std::uint16_t>(y);
     for (int x = c0; x < c1; ++x) row[x] = id;
   }

@@ -2,11 +2,11 @@
 // render() after the first frames. Our code makes none; cv::remap creates its two block
 // buffers and touches its thread-local storage on every call (3 small allocations), which
 // no OpenCV API lets a caller provide.
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
-
-#include <gtest/gtest.h>
 
 #include "render/avatar_renderer.hpp"
 #include "render_support.hpp"
@@ -17,12 +17,15 @@ std::atomic<long> g_allocations{0};
 }  // namespace
 
 void* operator new(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (g_counting.load(std::memory_order_relaxed))
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
   throw std::bad_alloc();
 }
 void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }  // NOLINT(mismatched-new-delete)
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}  // NOLINT(mismatched-new-delete)
 
 namespace guise::render {
 namespace {
@@ -69,8 +72,10 @@ long allocations_per_run(Backend backend, MouthMode mouth) {
 
 TEST(Allocation, CpuRenderingAllocatesOnlyInsideCvRemap) {
   // One remap for the warp, one for the oral cavity.
-  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kUser), kCountedFrames * 2 * kRemapAllocations);
-  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kSynthetic), kCountedFrames * kRemapAllocations);
+  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kUser),
+            kCountedFrames * 2 * kRemapAllocations);
+  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kSynthetic),
+            kCountedFrames * kRemapAllocations);
 }
 
 TEST(Allocation, GlesRenderingAllocatesNothingPerFrameOnOurSide) {

@@ -1,6 +1,7 @@
 #include "render/avatar_renderer.hpp"
 
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "render_support.hpp"
@@ -8,8 +9,8 @@
 namespace guise::render {
 namespace {
 
-constexpr double kIdentityMad = 0.2;   // grey levels over the frame: irises and mouth re-painted
-constexpr double kBigSmallMad = 6.0;   // the same avatar from 8000^2 and 512^2 pixels
+constexpr double kIdentityMad = 0.2;  // grey levels over the frame: irises and mouth re-painted
+constexpr double kBigSmallMad = 6.0;  // the same avatar from 8000^2 and 512^2 pixels
 constexpr int kBackgroundTolerance = 2;
 
 struct Out {
@@ -18,7 +19,8 @@ struct Out {
   explicit Out(cv::Size s) : pool(s.width, s.height, CV_8UC3, 1), frame(*pool.acquire(), 0, 0) {}
 };
 
-std::unique_ptr<AvatarRenderer> cpu_renderer(cv::Size out = {1280, 720}, Framing f = Framing::kPortrait,
+std::unique_ptr<AvatarRenderer> cpu_renderer(cv::Size out = {1280, 720},
+                                             Framing f = Framing::kPortrait,
                                              cv::Scalar background = {0, 0, 0}) {
   RenderOptions o;
   o.output = out;
@@ -66,7 +68,8 @@ TEST(AvatarRenderer, AHugeAvatarImageRendersLikeASmallOne) {
   const float k = 8000.f / 512;
   cv::resize(small.image, big.image, {8000, 8000}, 0, 0, cv::INTER_LINEAR);
   big.landmarks = (small.landmarks.array() + 0.5f) * k - 0.5f;
-  for (auto& p : big.pupils) p.centre = (p.centre + cv::Point2f(0.5f, 0.5f)) * k - cv::Point2f(0.5f, 0.5f), p.radius *= k;
+  for (auto& p : big.pupils)
+    p.centre = (p.centre + cv::Point2f(0.5f, 0.5f)) * k - cv::Point2f(0.5f, 0.5f), p.radius *= k;
   auto rs = cpu_renderer(), rb = cpu_renderer();
   ASSERT_TRUE(rs->set_avatar(small).ok());
   ASSERT_TRUE(rb->set_avatar(big).ok());
@@ -149,7 +152,8 @@ TEST(AvatarRenderer, ExtremeLandmarkLayoutsRenderOrRefuseButNeverTear) {
   // The mouth above the eyes.
   auto a = avatar::make_builtin_avatar("cartoon", 512).value();
   const float eyes = a.landmarks(36, 1);
-  for (int i = 48; i < 68; ++i) a.landmarks(i, 1) = eyes - 60 - (a.landmarks(i, 1) - a.landmarks(48, 1));
+  for (int i = 48; i < 68; ++i)
+    a.landmarks(i, 1) = eyes - 60 - (a.landmarks(i, 1) - a.landmarks(48, 1));
   auto s = r->set_avatar(a);
   ASSERT_TRUE(s.ok()) << s.error().message;
   Out out({1280, 720});

@@ -1,6 +1,7 @@
 #include "render/cpu_warper.hpp"
 
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "render/avatar_renderer.hpp"
@@ -45,8 +46,8 @@ TEST(CpuWarper, AKnownAffineTargetReproducesWarpAffine) {
   auto f = make("mask");
   const Mesh& mesh = f.renderer->mesh();
   const cv::Mat tex = f.renderer->framed_avatar();
-  const cv::Matx23f a(std::cos(0.1f) * 1.07f, -std::sin(0.1f) * 1.07f, 40.f,
-                      std::sin(0.1f) * 1.07f, std::cos(0.1f) * 1.07f, -55.f);
+  const cv::Matx23f a(std::cos(0.1f) * 1.07f, -std::sin(0.1f) * 1.07f, 40.f, std::sin(0.1f) * 1.07f,
+                      std::cos(0.1f) * 1.07f, -55.f);
   std::vector<cv::Point2f> targets;
   for (const auto& v : mesh.vertices) targets.push_back(a * cv::Vec3f(v.x, v.y, 1));
   CpuWarper w;

@@ -1,6 +1,7 @@
 #include "render/gaze.hpp"
 
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "render/avatar_renderer.hpp"
@@ -11,7 +12,8 @@ namespace {
 
 constexpr float kRelTolerance = 1e-4f;
 constexpr float kShiftTolerancePx = 1.5f;
-constexpr int kDarkLuma = 60;  // the mask's pupils are (15,15,15); nothing else in its eyes is that dark
+constexpr int kDarkLuma =
+    60;  // the mask's pupils are (15,15,15); nothing else in its eyes is that dark
 constexpr double kColourTolerance = 40;
 
 struct Out {
@@ -34,7 +36,8 @@ std::pair<cv::Point2f, int> dark_centroid(const cv::Mat& img, cv::Rect box) {
   int n = 0;
   for (int y = 0; y < grey.rows; ++y)
     for (int x = 0; x < grey.cols; ++x)
-      if (grey.at<uchar>(y, x) < kDarkLuma) sum += cv::Point2f(float(x + box.x), float(y + box.y)), ++n;
+      if (grey.at<uchar>(y, x) < kDarkLuma)
+        sum += cv::Point2f(float(x + box.x), float(y + box.y)), ++n;
   return {n ? sum * (1.f / n) : sum, n};
 }
 
@@ -72,7 +75,8 @@ TEST(Gaze, ThePupilFollowsTheUsersRelativePosition) {
     const cv::Rect box = eye_box(p, e);
     const auto [c0, n0] = dark_centroid(out.frame.pixels(), box);
     ASSERT_GT(n0, 10);
-    const float d = std::hypot(p(39 + 6 * e, 0) - p(36 + 6 * e, 0), p(39 + 6 * e, 1) - p(36 + 6 * e, 1));
+    const float d =
+        std::hypot(p(39 + 6 * e, 0) - p(36 + 6 * e, 0), p(39 + 6 * e, 1) - p(36 + 6 * e, 1));
     for (float dx : {-0.12f, 0.12f}) {
       RenderInput look = in;
       look.pupil_rel[e].x += dx;
@@ -99,7 +103,8 @@ TEST(Gaze, TheIrisIsClippedToTheEyelidsAndShadedAsTheyClose) {
   cv::Mat inside(skin.size(), CV_8UC1, cv::Scalar(0));
   std::vector<cv::Point> lids;
   for (int k = 0; k < 6; ++k) {
-    lids.emplace_back(cvRound(r->neutral_target()(36 + k, 0)) - around.x, cvRound(r->neutral_target()(36 + k, 1)) - around.y);
+    lids.emplace_back(cvRound(r->neutral_target()(36 + k, 0)) - around.x,
+                      cvRound(r->neutral_target()(36 + k, 1)) - around.y);
   }
   cv::fillConvexPoly(inside, lids, cv::Scalar(255));
   cv::dilate(inside, inside, cv::Mat(), {-1, -1}, 2);
@@ -134,7 +139,8 @@ TEST(Gaze, AvatarsWithoutPupilsGetIrisesInTheConfiguredColour) {
     int n = 0;
     for (int y = box.y; y < box.br().y; ++y)
       for (int x = box.x; x < box.br().x; ++x)
-        n += cv::norm(cv::Vec3d(out.frame.pixels().at<cv::Vec3b>(y, x)) - cv::Vec3d(200, 0, 200)) < kColourTolerance;
+        n += cv::norm(cv::Vec3d(out.frame.pixels().at<cv::Vec3b>(y, x)) - cv::Vec3d(200, 0, 200)) <
+             kColourTolerance;
     EXPECT_GT(n, 20) << "eye " << e;
   }
 }
@@ -147,13 +153,17 @@ TEST(Gaze, IrisPartsHiddenByTheLidsAreFilledByCircularSymmetry) {
     a.pupils[e].centre.y -= 0.5f * r0;  // the top part is now under the lid
     const cv::Point2f c = a.pupils[e].centre;
     std::vector<cv::Point> lids;
-    for (int k = 0; k < 6; ++k) lids.emplace_back(cvRound(a.landmarks(36 + 6 * e + k, 0)), cvRound(a.landmarks(36 + 6 * e + k, 1)));
+    for (int k = 0; k < 6; ++k)
+      lids.emplace_back(cvRound(a.landmarks(36 + 6 * e + k, 0)),
+                        cvRound(a.landmarks(36 + 6 * e + k, 1)));
     cv::Mat mask(a.image.size(), CV_8UC1, cv::Scalar(0));
     cv::fillConvexPoly(mask, lids, cv::Scalar(255));
     for (int y = 0; y < a.image.rows; ++y)
       for (int x = 0; x < a.image.cols; ++x) {
         const float rho = std::hypot(x - c.x, y - c.y);
-        if (mask.at<uchar>(y, x) && rho < r0) a.image.at<cv::Vec3b>(y, x) = rho < r0 / 2 ? cv::Vec3b(20, 20, 20) : cv::Vec3b(180, 60, 20);
+        if (mask.at<uchar>(y, x) && rho < r0)
+          a.image.at<cv::Vec3b>(y, x) =
+              rho < r0 / 2 ? cv::Vec3b(20, 20, 20) : cv::Vec3b(180, 60, 20);
       }
   }
   auto r = renderer(a);
@@ -164,7 +174,8 @@ TEST(Gaze, IrisPartsHiddenByTheLidsAreFilledByCircularSymmetry) {
   const cv::Point2f pos = pupil_absolute(in.target, 0, in.pupil_rel[0]);
   const float rr = r0 * static_cast<float>(r->framing().at<double>(0, 0));
   // A point in the (formerly hidden) upper outer ring shows the ring's colour.
-  const cv::Vec3b ring = out.frame.pixels().at<cv::Vec3b>(cvRound(pos.y - 0.75f * rr), cvRound(pos.x));
+  const cv::Vec3b ring =
+      out.frame.pixels().at<cv::Vec3b>(cvRound(pos.y - 0.75f * rr), cvRound(pos.x));
   EXPECT_LT(cv::norm(cv::Vec3d(ring) - cv::Vec3d(180, 60, 20)), kColourTolerance) << ring;
   const cv::Vec3b centre = out.frame.pixels().at<cv::Vec3b>(cvRound(pos.y), cvRound(pos.x));
   EXPECT_LT(cv::norm(cv::Vec3d(centre) - cv::Vec3d(20, 20, 20)), kColourTolerance) << centre;

@@ -1,8 +1,8 @@
 #include "render/gles_warper.hpp"
 
-#include <iostream>
-
 #include <gtest/gtest.h>
+
+#include <iostream>
 
 #include "render/access.hpp"
 #include "render/avatar_renderer.hpp"
@@ -40,7 +40,8 @@ TEST(GlesWarper, MatchesTheCpuWarperWithinTwoGreyLevels) {
     cpu.set_mesh(mesh, r->framed_avatar());
     std::vector<cv::Point2f> targets;
     for (float deg : {0.f, 12.f}) {
-      mesh_targets(mesh, test::rotate(test::open_mouth(r->neutral_target(), 20), deg, {15, -10}), targets);
+      mesh_targets(mesh, test::rotate(test::open_mouth(r->neutral_target(), 20), deg, {15, -10}),
+                   targets);
       cv::Mat a(size, CV_8UC3), b(size, CV_8UC3);
       cpu.warp(targets, a);
       auto w = gles->warp(targets, b);

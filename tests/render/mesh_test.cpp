@@ -1,8 +1,8 @@
 #include "render/mesh.hpp"
 
-#include <set>
-
 #include <gtest/gtest.h>
+
+#include <set>
 
 #include "render/framing.hpp"
 #include "render_support.hpp"
@@ -18,8 +18,10 @@ avatar::Landmarks framed_points(const avatar::Avatar& a, cv::Size out, Framing f
   avatar::Landmarks p;
   for (int i = 0; i < 68; ++i) {
     const double x = a.landmarks(i, 0), y = a.landmarks(i, 1);
-    p(i, 0) = static_cast<float>(m.at<double>(0, 0) * x + m.at<double>(0, 1) * y + m.at<double>(0, 2));
-    p(i, 1) = static_cast<float>(m.at<double>(1, 0) * x + m.at<double>(1, 1) * y + m.at<double>(1, 2));
+    p(i, 0) =
+        static_cast<float>(m.at<double>(0, 0) * x + m.at<double>(0, 1) * y + m.at<double>(0, 2));
+    p(i, 1) =
+        static_cast<float>(m.at<double>(1, 0) * x + m.at<double>(1, 1) * y + m.at<double>(1, 2));
   }
   return p;
 }

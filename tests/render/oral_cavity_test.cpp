@@ -1,6 +1,7 @@
 #include "render/oral_cavity.hpp"
 
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "render/access.hpp"
@@ -19,7 +20,10 @@ struct Frames {
   BufferPool cam_pool{640, 480, CV_8UC3, 1};
   RenderedFrame out{*out_pool.acquire(), 0, 0};
   CameraFrame camera{*cam_pool.acquire(), 0, 0};
-  Frames() { camera.mutable_pixels(CaptureAccess::key()).setTo(cv::Scalar(kCameraGreen[0], kCameraGreen[1], kCameraGreen[2])); }
+  Frames() {
+    camera.mutable_pixels(CaptureAccess::key())
+        .setTo(cv::Scalar(kCameraGreen[0], kCameraGreen[1], kCameraGreen[2]));
+  }
 };
 
 int green_pixels(const cv::Mat& img) {
@@ -109,7 +113,8 @@ TEST(OralCavity, CopiesTheUsersMouthOnlyWhileTrackingIsConfident) {
   // Only inside the avatar's inner lips.
   cv::Mat outside(f.out.pixels().size(), CV_8UC1, cv::Scalar(255));
   std::vector<cv::Point> lips;
-  for (int i = 60; i < 68; ++i) lips.emplace_back(cvRound(in.target(i, 0)), cvRound(in.target(i, 1)));
+  for (int i = 60; i < 68; ++i)
+    lips.emplace_back(cvRound(in.target(i, 0)), cvRound(in.target(i, 1)));
   cv::fillPoly(outside, std::vector<std::vector<cv::Point>>{lips}, cv::Scalar(0));
   cv::erode(outside, outside, cv::Mat(), {-1, -1}, 2);
   cv::Mat masked = cv::Mat::zeros(f.out.pixels().size(), CV_8UC3);
@@ -125,7 +130,8 @@ TEST(OralCavity, CopiesTheUsersMouthOnlyWhileTrackingIsConfident) {
     EXPECT_EQ(green_pixels(f.out.pixels()), 0);
     const cv::Mat before = f.out.pixels().clone();
     MouthScratch scratch;
-    auto done = composite_oral_cavity(f.out, f.camera, oral.user_points, in.target, c, OralCavityOptions{}, scratch);
+    auto done = composite_oral_cavity(f.out, f.camera, oral.user_points, in.target, c,
+                                      OralCavityOptions{}, scratch);
     ASSERT_TRUE(done.ok());
     EXPECT_FALSE(*done);
     EXPECT_EQ(cv::norm(before, f.out.pixels(), cv::NORM_INF), 0);

@@ -2,7 +2,6 @@
 // Helpers shared by the renderer tests (not a test file itself).
 
 #include <cmath>
-
 #include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
@@ -26,9 +25,11 @@ inline avatar::Landmarks open_mouth(avatar::Landmarks p, float px) {
 }
 
 /// \p p rotated by \p degrees about its centroid, then shifted by \p shift.
-inline avatar::Landmarks rotate(const avatar::Landmarks& p, float degrees, cv::Point2f shift = {0, 0}) {
+inline avatar::Landmarks rotate(const avatar::Landmarks& p, float degrees,
+                                cv::Point2f shift = {0, 0}) {
   const float cx = p.col(0).mean(), cy = p.col(1).mean();
-  const float c = std::cos(degrees * static_cast<float>(CV_PI) / 180), s = std::sin(degrees * static_cast<float>(CV_PI) / 180);
+  const float c = std::cos(degrees * static_cast<float>(CV_PI) / 180),
+              s = std::sin(degrees * static_cast<float>(CV_PI) / 180);
   avatar::Landmarks q;
   for (int i = 0; i < 68; ++i) {
     const float x = p(i, 0) - cx, y = p(i, 1) - cy;
