@@ -36,6 +36,7 @@ set(GUISE_DATADIR "${CMAKE_INSTALL_FULL_DATADIR}/guise")
 add_subdirectory(lib)
 add_subdirectory(daemon)
 add_subdirectory(tools)
+add_subdirectory(models)
 
 if(GUISE_BUILD_TESTS)
   enable_testing()

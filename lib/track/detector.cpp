@@ -1,0 +1,59 @@
+#include "track/detector.hpp"
+
+#include <algorithm>
+
+#include <dlib/image_processing/frontal_face_detector.h>
+#include <opencv2/imgproc.hpp>
+
+#include "track/dlib_view.hpp"
+
+namespace guise::track {
+
+struct Detector::Impl {
+  dlib::frontal_face_detector hog = dlib::get_frontal_face_detector();
+  cv::Mat resized;  // reused between calls
+};
+
+Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()), options_(options) {}
+Detector::~Detector() = default;
+Detector::Detector(Detector&&) noexcept = default;
+Detector& Detector::operator=(Detector&&) noexcept = default;
+
+double Detector::scale_for(int rows, float fraction) const {
+  const double min_face = std::max(1.0, static_cast<double>(fraction) * rows);
+  return options_.hog_window_px / min_face;
+}
+
+std::vector<cv::Rect> Detector::detect(const cv::Mat& gray) {
+  if (gray.empty() || gray.type() != CV_8UC1) return {};
+  std::vector<cv::Rect> out = detect_at(gray, scale_for(gray.rows));
+  if (out.empty() && options_.fallback_full_resolution && scale_for(gray.rows) < 1.0) {
+    out = detect_at(gray, 1.0);
+  }
+  return out;
+}
+
+std::vector<cv::Rect> Detector::detect_at(const cv::Mat& gray, double k) {
+  std::vector<cv::Rect> out;
+  const cv::Mat* img = &gray;
+  if (std::abs(k - 1.0) > 1e-3) {
+    cv::resize(gray, impl_->resized, cv::Size(), k, k, k < 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    img = &impl_->resized;
+  }
+  if (img->cols < options_.hog_window_px || img->rows < options_.hog_window_px) return out;
+  const detail::GrayView view(*img);
+  const std::vector<dlib::rectangle> dets = impl_->hog(view, options_.threshold);
+  out.reserve(dets.size());
+  for (const auto& d : dets) {
+    const int x = static_cast<int>(std::lround(d.left() / k));
+    const int y = static_cast<int>(std::lround(d.top() / k));
+    const int w = static_cast<int>(std::lround(d.width() / k));
+    const int h = static_cast<int>(std::lround(d.height() / k));
+    out.emplace_back(x, y, w, h);
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const cv::Rect& a, const cv::Rect& b) { return a.area() > b.area(); });
+  return out;
+}
+
+}  // namespace guise::track

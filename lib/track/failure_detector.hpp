@@ -1,0 +1,72 @@
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+#include "core/result.hpp"
+#include "track/face_state.hpp"
+
+namespace guise::track {
+
+class Aligner;
+class Detector;
+
+/// \brief Side of the shape-normalised face patch the SVM reads.
+inline constexpr int kFailurePatch = 32;
+inline constexpr int kFailureDims = kFailurePatch * kFailurePatch;
+using FailureFeature = Eigen::Matrix<float, kFailureDims, 1>;
+
+/// \brief The reference frame of the patch: the model's mean frontal shape (x, y),
+/// scaled so the outer eye corners are 16 px apart and centred in the patch.
+Shape2D failure_reference_shape(const Shape3D& model_mean);
+
+/// \brief Normalised raw pixels of the face shape-normalised by the least-squares affine
+/// map from \p points to \p reference (zero mean, unit norm). Returns false (and leaves
+/// \p out undefined) when the patch is flat: no face texture to judge.
+bool failure_features(const cv::Mat& gray, const Shape2D& points, const Shape2D& reference,
+                      FailureFeature& out, cv::Mat& scratch);
+
+/// \brief A trained linear SVM over failure_features() (seed §IV-C).
+struct FailureModel {
+  Shape2D reference = Shape2D::Zero();  ///< failure_reference_shape() used in training
+  FailureFeature w = FailureFeature::Zero();
+  float bias = 0.f;       ///< decision = w . f + bias
+  float threshold = 0.f;  ///< aligned when decision >= threshold (chosen on held-out data)
+  float decision(const FailureFeature& f) const { return w.dot(f) + bias; }
+};
+
+Result<FailureModel> load_failure_model(const std::filesystem::path& path);
+std::string serialize_failure_model(const FailureModel& m);
+Result<FailureModel> parse_failure_model(const std::string& text, const std::string& origin);
+
+/// \brief One training image (gray) and whether it is held out for the threshold.
+struct FailureTrainingImage {
+  cv::Mat gray;
+  bool held_out = false;
+  std::string name;
+};
+
+/// \brief Counts from one training run, for the tool's report and docs/models.md.
+struct FailureTrainingReport {
+  int images = 0, images_without_face = 0;
+  int train_pos = 0, train_neg = 0, held_pos = 0, held_neg = 0;
+  float held_pos_accept = 0.f;  ///< fraction of held-out positives accepted at the threshold
+  float held_neg_reject = 0.f;  ///< fraction of held-out negatives rejected
+};
+
+/// \brief Trains the failure detector the paper's way: positives are the converged fits
+/// started from the detector box (and from slightly perturbed boxes that converge to the
+/// same shape), negatives are fits started from strongly perturbed boxes that converged
+/// far (NME > 0.15) from it. Each image is also used mirrored. Deterministic for a given
+/// \p seed and inputs.
+FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& images,
+                                    const Shape2D& reference, const Aligner& aligner,
+                                    Detector& detector,
+                                    std::uint32_t seed, FailureTrainingReport* report = nullptr);
+
+}  // namespace guise::track

@@ -1,0 +1,252 @@
+#include "track/tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+
+#include "track/pupils.hpp"
+
+namespace guise::track {
+
+namespace {
+constexpr float kMotionDecay = 0.7f;      // per frame, of the recent-motion estimate
+constexpr float kSecondPassShift = 0.04f;  // refit when the refined box moved this much (of side)
+constexpr float kConfidenceScale = 0.15f;  // SVM margin that moves confidence 0.5 -> 0.73
+
+float eye_distance(const Shape2D& s) { return (s.row(45) - s.row(36)).norm(); }
+}  // namespace
+
+const char* to_string(TrackSource s) {
+  switch (s) {
+    case TrackSource::kNone: return "none";
+    case TrackSource::kDetected: return "detected";
+    case TrackSource::kTracked: return "tracked";
+  }
+  return "none";
+}
+
+std::filesystem::path default_model_dir() {
+  if (const char* e = std::getenv("GUISE_MODEL_DIR"); e && *e) return e;
+  std::error_code ec;
+  const std::filesystem::path installed = GUISE_INSTALLED_MODEL_DIR;
+  if (std::filesystem::is_regular_file(installed / "shape_model.txt", ec)) return installed;
+  return GUISE_SOURCE_MODEL_DIR;
+}
+
+Tracker::Tracker(TrackerOptions options, std::shared_ptr<const Aligner> aligner, ShapeModel shape,
+                 FailureModel failure)
+    : options_(std::move(options)),
+      aligner_(std::move(aligner)),
+      shape_model_(std::move(shape)),
+      failure_model_(std::move(failure)),
+      detector_(options_.detector),
+      reinit_(options_.reinit),
+      point_filter_(options_.point_smoothing),
+      gaze_filter_(options_.gaze_smoothing) {}
+
+Result<Tracker> Tracker::create(const TrackerOptions& options) {
+  auto aligner = Aligner::load(options.predictor_path);
+  if (!aligner) return aligner.error();
+  const auto dir = options.model_dir.empty() ? default_model_dir() : options.model_dir;
+  auto shape = load_shape_model(dir / "shape_model.txt");
+  if (!shape) return shape.error();
+  auto failure = load_failure_model(dir / "failure_svm.txt");
+  if (!failure) return failure.error();
+  return Tracker(options, std::move(aligner.value()), std::move(shape.value()),
+                 std::move(failure.value()));
+}
+
+void Tracker::reset() {
+  tracking_ = false;
+  have_last_ = false;
+  have_fit_ = false;
+  reinit_.reset();
+  point_filter_.reset();
+  gaze_filter_.reset();
+  motion_px_ = 0.f;
+}
+
+std::optional<cv::Rect2f> Tracker::last_box() const {
+  if (!have_last_) return std::nullopt;
+  return box_from_shape(last_raw_);
+}
+
+std::optional<cv::Rect2f> Tracker::valid_input(const cv::Mat& gray, FaceState& out) {
+  if (gray.empty()) {
+    out.reason = "empty-frame";
+  } else if (gray.type() != CV_8UC1) {
+    out.reason = "not-gray8";
+  } else if (gray.cols < 32 || gray.rows < 32) {
+    out.reason = "frame-too-small";
+  } else {
+    return cv::Rect2f(0.f, 0.f, static_cast<float>(gray.cols), static_cast<float>(gray.rows));
+  }
+  return std::nullopt;
+}
+
+FaceState Tracker::fail(const char* reason, TimestampNs t) {
+  FaceState s;
+  s.ok = false;
+  s.reason = reason;
+  s.timestamp_ns = t;
+  return s;
+}
+
+FaceState Tracker::track(const cv::Mat& gray, TimestampNs t) {
+  FaceState bad;
+  if (!valid_input(gray, bad)) {
+    bad.timestamp_ns = t;
+    return bad;
+  }
+  if (!tracking_ || !reinit_.has_template()) return fail("no-face", t);
+  const ReinitResult r = reinit_.search(gray, motion_px_);
+  if (!r.found || r.score < options_.min_ncc) {
+    tracking_ = false;
+    reinit_.reset();
+    return fail("lost", t);
+  }
+  Shape2D seed = last_raw_;
+  seed.col(0).array() += r.shift.x;
+  seed.col(1).array() += r.shift.y;
+  const cv::Rect2f box = box_from_shape(seed);
+  Shape2D fit = aligner_->fit(gray, box);
+  const cv::Rect2f refined = box_from_shape(fit);
+  const float moved = std::hypot(refined.x - box.x, refined.y - box.y) +
+                      std::abs(refined.width - box.width);
+  if (moved > kSecondPassShift * box.width) fit = aligner_->fit(gray, refined);
+  return finish(gray, fit, TrackSource::kTracked, t, r.score);
+}
+
+FaceState Tracker::acquire(const cv::Mat& gray, const cv::Rect& box, TimestampNs t) {
+  FaceState bad;
+  if (!valid_input(gray, bad)) {
+    bad.timestamp_ns = t;
+    return bad;
+  }
+  // The detector box seeds the first pass; the box refined from that shape (in detector
+  // convention) seeds the second, which fixes loose or offset detector boxes.
+  Shape2D fit = aligner_->fit(gray, cv::Rect2f(box), true);
+  fit = aligner_->fit(gray, box_from_shape(fit), true);
+  point_filter_.reset();
+  gaze_filter_.reset();
+  have_fit_ = false;
+  motion_px_ = 0.f;
+  return finish(gray, fit, TrackSource::kDetected, t, 1.f);
+}
+
+FaceState Tracker::process(const cv::Mat& gray, TimestampNs t) {
+  FaceState s = track(gray, t);
+  if (s.ok || !needs_detection()) return s;
+  FaceState bad;
+  if (!valid_input(gray, bad)) {
+    bad.timestamp_ns = t;
+    return bad;
+  }
+  const std::vector<cv::Rect> boxes = detector_.detect(gray);
+  if (boxes.empty()) {
+    if (s.reason == "no-face") return s;
+    s.reason = s.reason + "+no-face";
+    return s;
+  }
+  // Keep the person we were tracking: the box overlapping the last face, else the largest.
+  std::size_t pick = 0;
+  if (have_last_) {
+    const cv::Rect2f last = box_from_shape(last_raw_);
+    float best = 0.3f;
+    for (std::size_t i = 0; i < boxes.size(); ++i) {
+      const cv::Rect2f b(boxes[i]);
+      const float inter = (b & last).area();
+      const float iou = inter / (b.area() + last.area() - inter);
+      if (iou > best) { best = iou; pick = i; }
+    }
+  }
+  return acquire(gray, boxes[pick], t);
+}
+
+FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource source,
+                          TimestampNs t, float ncc) {
+  FaceState s;
+  s.timestamp_ns = t;
+  s.source = source;
+  const float iod = eye_distance(raw);
+  int outside = 0;
+  for (int i = 0; i < kNumPoints; ++i) {
+    outside += raw(i, 0) < 0.f || raw(i, 1) < 0.f || raw(i, 0) > gray.cols - 1.f ||
+               raw(i, 1) > gray.rows - 1.f;
+  }
+  const char* reason = nullptr;
+  float margin = 1.f;
+  if (!raw.allFinite()) {
+    reason = "fit-diverged";
+  } else if (iod < options_.min_eye_distance_px) {
+    reason = "face-too-small";
+  } else if (outside > options_.max_outside_fraction * kNumPoints) {
+    reason = "face-cut-by-border";
+  } else if (options_.failure_check) {
+    if (!failure_features(gray, raw, failure_model_.reference, feature_, scratch_)) {
+      reason = "flat-face-region";
+    } else {
+      margin = failure_model_.decision(feature_) - failure_model_.threshold;
+      if (margin < 0.f) reason = "failure-check";
+    }
+  }
+  s.confidence = 1.f / (1.f + std::exp(-margin / kConfidenceScale));
+  if (reason != nullptr) {
+    s.ok = false;
+    s.reason = reason;
+    s.points = raw;
+    tracking_ = false;
+    reinit_.reset();
+    return s;
+  }
+  (void)ncc;
+
+  // Motion: decaying maximum of the per-frame centroid displacement.
+  if (have_last_ && source == TrackSource::kTracked) {
+    const float d = (raw.colwise().mean() - last_raw_.colwise().mean()).norm();
+    motion_px_ = std::max(d, motion_px_ * kMotionDecay);
+  }
+  last_raw_ = raw;
+  have_last_ = true;
+  tracking_ = true;
+  reinit_.update(gray, box_from_shape(raw));
+
+  float dt = options_.frame_interval_s;
+  if (have_t_ && t > last_t_) dt = static_cast<float>(static_cast<double>(t - last_t_) * 1e-9);
+  last_t_ = t;
+  have_t_ = true;
+
+  Shape2D pts = raw;
+  if (options_.smoothing) {
+    Eigen::Map<const Eigen::Matrix<float, 2 * kNumPoints, 1>> v(raw.data());
+    const auto& f = point_filter_.filter(v, dt, iod);
+    pts = Eigen::Map<const Shape2D>(f.data());
+  }
+  s.points = pts;
+  const ShapeFit fit = fit_shape_model(shape_model_, pts, options_.shape_fit,
+                                       have_fit_ ? &last_fit_ : nullptr);
+  last_fit_ = fit;
+  have_fit_ = true;
+  s.pose = fit.pose;
+  s.shape = fit.gamma;
+  s.shape3d = fit.shape3d;
+
+  // Pupils from the raw fit (it matches this image), expressed in the smoothed frame.
+  for (int e = 0; e < 2; ++e) s.eyes[e] = estimate_eye(gray, raw, e);
+  if (options_.smoothing) {
+    Eigen::Vector4f g(s.eyes[0].pupil_rel.x(), s.eyes[0].pupil_rel.y(), s.eyes[1].pupil_rel.x(),
+                      s.eyes[1].pupil_rel.y());
+    g = gaze_filter_.filter(g, dt, 1.f);
+    s.eyes[0].pupil_rel = g.head<2>();
+    s.eyes[1].pupil_rel = g.tail<2>();
+  }
+  for (int e = 0; e < 2; ++e) {
+    const EyeState lid = estimate_eye(cv::Mat(), pts, e);  // openness from smoothed lids
+    s.eyes[e].openness = lid.openness;
+  }
+  s.mouth_openness = mouth_openness(pts);
+  s.ok = true;
+  return s;
+}
+
+}  // namespace guise::track

@@ -1,0 +1,107 @@
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+
+#include <opencv2/core/mat.hpp>
+#include <opencv2/core/types.hpp>
+
+#include "core/frame.hpp"
+#include "core/result.hpp"
+#include "track/aligner.hpp"
+#include "track/detector.hpp"
+#include "track/face_state.hpp"
+#include "track/failure_detector.hpp"
+#include "track/one_euro.hpp"
+#include "track/reinit.hpp"
+#include "track/shape_model.hpp"
+
+namespace guise::track {
+
+/// \brief Where the tracker's models live: $GUISE_MODEL_DIR if set, else the installed
+/// data dir, else the source tree's models/ (development builds).
+std::filesystem::path default_model_dir();
+
+/// \brief Tracker options; the defaults are the tuned ones (docs/tracking.md).
+struct TrackerOptions {
+  std::filesystem::path predictor_path = kDefaultPredictorPath;
+  std::filesystem::path model_dir;  ///< empty: default_model_dir()
+  DetectorOptions detector;
+  ReinitOptions reinit;
+  ShapeFitOptions shape_fit;
+  OneEuroOptions point_smoothing{1.0f, 8.0f, 1.0f};
+  OneEuroOptions gaze_smoothing{2.0f, 4.0f, 1.0f};
+  bool smoothing = true;
+  bool failure_check = true;      ///< the SVM of §IV-C; off only for experiments
+  float min_ncc = 0.35f;          ///< below this NCC peak the face is lost
+  float min_eye_distance_px = 12.f;  ///< smaller faces are reported as too small
+  float max_outside_fraction = 0.25f;  ///< landmarks outside the frame before "cut by border"
+  float frame_interval_s = 1.f / 30.f;  ///< dt when timestamps are missing or not increasing
+};
+
+/// \brief The face tracker of seed §IV: NCC re-initialisation, 68-point alignment, robust
+/// 3D pose, failure detection, pupils (eq. 19) and One-Euro smoothing.
+///
+/// Two ways to drive it. The daemon calls track() on its processing thread every frame;
+/// when track() reports no face it runs a Detector on a worker thread and hands the box
+/// to acquire() (on the processing thread). Offline tools call process(), which detects
+/// inline when needed. One Tracker is not thread-safe; the loaded dlib model is shared
+/// read-only by copies made with the same Aligner. No heap allocation per frame in
+/// steady state besides OpenCV's reuse of buffers of unchanged size.
+class Tracker {
+ public:
+  /// \brief Loads the landmark model, the 3D shape model and the failure detector; errors
+  /// name the missing or corrupt file and how to get it.
+  static Result<Tracker> create(const TrackerOptions& options = {});
+
+  /// \brief One frame: re-initialise by NCC from the last face and fit. Never detects:
+  /// with no face tracked it returns ok=false, reason "no-face", and needs_detection().
+  FaceState track(const cv::Mat& gray, TimestampNs t);
+  /// \brief Starts tracking from a detector box in \p gray (two-pass fit).
+  FaceState acquire(const cv::Mat& gray, const cv::Rect& box, TimestampNs t);
+  /// \brief track(), and when it has no face, detection on the same frame then acquire().
+  /// Several faces: the one overlapping the last tracked face, else the largest.
+  FaceState process(const cv::Mat& gray, TimestampNs t);
+
+  bool needs_detection() const { return !tracking_; }
+  /// \brief Forgets the face (next frame needs detection).
+  void reset();
+  /// \brief The last confident face box (detector convention), if any.
+  std::optional<cv::Rect2f> last_box() const;
+
+  Detector& detector() { return detector_; }
+  const ShapeModel& shape_model() const { return shape_model_; }
+  const FailureModel& failure_model() const { return failure_model_; }
+  const Aligner& aligner() const { return *aligner_; }
+
+ private:
+  Tracker(TrackerOptions options, std::shared_ptr<const Aligner> aligner, ShapeModel shape,
+          FailureModel failure);
+  static std::optional<cv::Rect2f> valid_input(const cv::Mat& gray, FaceState& out);
+  FaceState finish(const cv::Mat& gray, const Shape2D& raw, TrackSource source, TimestampNs t,
+                   float ncc);
+  FaceState fail(const char* reason, TimestampNs t);
+
+  TrackerOptions options_;
+  std::shared_ptr<const Aligner> aligner_;
+  ShapeModel shape_model_;
+  FailureModel failure_model_;
+  Detector detector_;
+  Reinitializer reinit_;
+  OneEuro<2 * kNumPoints> point_filter_;
+  OneEuro<4> gaze_filter_;
+
+  bool tracking_ = false;
+  bool have_last_ = false;  // last_raw_ holds a confident face (for face choice in process())
+  Shape2D last_raw_ = Shape2D::Zero();
+  ShapeFit last_fit_;
+  bool have_fit_ = false;
+  float motion_px_ = 0.f;  // recent per-frame motion, decaying maximum
+  TimestampNs last_t_ = 0;
+  bool have_t_ = false;
+  FailureFeature feature_;
+  cv::Mat scratch_;
+};
+
+}  // namespace guise::track
