@@ -32,7 +32,9 @@ int main(int argc, char** argv) {
   if (!aligner) { std::fprintf(stderr, "train_failure_detector: %s\n", aligner.error().message.c_str()); return 66; }
   auto images = gt::failure_training_images(data);
   if (!images) { std::fprintf(stderr, "train_failure_detector: %s\n", images.error().message.c_str()); return 66; }
-  gt::Detector detector;
+  gt::DetectorOptions dopt;
+  dopt.fallback_full_resolution = true;  // einstein's face is small in its photo
+  gt::Detector detector(dopt);
   gt::FailureTrainingReport rep;
   const auto model = gt::train_failure_detector(images.value(),
                                                 gt::failure_reference_shape(shape->mean),

@@ -19,11 +19,15 @@ namespace guise::track {
 namespace {
 constexpr float kPatchIod = 16.f;         // outer-eye-corner distance in the patch, px
 constexpr float kFlatStd = 3.f;           // grey levels: below this the patch is flat
+constexpr float kInnerFlatStd = 6.f;      // grey levels, inner face (eyes, nose, mouth)
 constexpr float kNegativeNme = 0.15f;     // a converged fit this far off is a failure
 constexpr float kPositiveNme = 0.04f;     // a perturbed fit this close is still aligned
 constexpr int kPositivePerturb = 4;       // per image (and per mirror)
 constexpr int kNegativePerturb = 12;
+constexpr int kNegativePerAugmentation = 3;
+constexpr int kOcclusionsPerImage = 2;
 constexpr double kSvmC = 10.0;
+constexpr float kHeldOutPositiveAccept = 0.98f;
 
 // Deterministic uniform in [0,1) from a 32-bit engine, independent of the standard
 // library's distribution implementations.
@@ -70,6 +74,23 @@ bool failure_features(const cv::Mat& gray, const Shape2D& points, const Shape2D&
   const double mean = sum / kFailureDims;
   const double var = sq / kFailureDims - mean * mean;
   if (var < kFlatStd * kFlatStd) return false;
+  // The inner face (outer eye corners to the lower lip, brows down) must have texture:
+  // an occluder (a flat box, a uniform card) can leave the outline around it textured.
+  const int x0 = std::clamp(static_cast<int>(reference(36, 0)), 0, kFailurePatch - 1);
+  const int x1 = std::clamp(static_cast<int>(reference(45, 0)) + 1, x0 + 1, kFailurePatch);
+  const int y0 = std::clamp(static_cast<int>(reference(19, 1)), 0, kFailurePatch - 1);
+  const int y1 = std::clamp(static_cast<int>(reference(57, 1)) + 1, y0 + 1, kFailurePatch);
+  double is = 0, isq = 0;
+  for (int y = y0; y < y1; ++y) {
+    const unsigned char* row = scratch.ptr<unsigned char>(y);
+    for (int x = x0; x < x1; ++x) {
+      is += row[x];
+      isq += static_cast<double>(row[x]) * row[x];
+    }
+  }
+  const double in = static_cast<double>((x1 - x0) * (y1 - y0));
+  const double ivar = isq / in - (is / in) * (is / in);
+  if (ivar < kInnerFlatStd * kInnerFlatStd) return false;
   out.array() -= static_cast<float>(mean);
   out /= out.norm();
   return true;
@@ -160,6 +181,7 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
   std::vector<std::pair<FailureFeature, bool>> held;
   FailureTrainingReport rep;
   Rng rng{seed ? seed : 1u};
+  cv::theRNG().state = seed;
   cv::Mat scratch, flipped;
   FailureFeature f;
 
@@ -177,6 +199,28 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
     (positive ? rep.train_pos : rep.train_neg)++;
   };
 
+  // Fits from perturbed boxes around \p truth in \p g: positives that converge back,
+  // negatives that converge far away.
+  auto perturb = [&](const cv::Mat& g, const Shape2D& truth, int n_pos, int n_neg, bool is_held) {
+    const cv::Rect2f seed_box = box_from_shape(truth);
+    const float side = seed_box.width;
+    for (int k = 0; k < n_pos + n_neg; ++k) {
+      const bool want_pos = k < n_pos;
+      const float mag = want_pos ? 0.06f : rng.range(0.25f, 0.8f);
+      const float ang = rng.range(0.f, 6.2831853f);
+      const float sc = want_pos ? rng.range(0.93f, 1.07f) : rng.range(0.6f, 1.5f);
+      const float ns = side * sc;
+      const cv::Rect2f b(seed_box.x + side / 2 + mag * side * std::cos(ang) - ns / 2,
+                         seed_box.y + side / 2 + mag * side * std::sin(ang) - ns / 2, ns, ns);
+      Shape2D fit = aligner.fit(g, b);
+      fit = aligner.fit(g, box_from_shape(fit));
+      const float e = nme(fit, truth);
+      if (want_pos && e < kPositiveNme) add(g, fit, true, is_held);
+      if (!want_pos && e > kNegativeNme) add(g, fit, false, is_held);
+    }
+  };
+
+  cv::Mat aug, noise;
   for (const auto& img : images) {
     ++rep.images;
     for (int mirror = 0; mirror < 2; ++mirror) {
@@ -190,26 +234,47 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
         if (!mirror) ++rep.images_without_face;
         continue;
       }
-      const cv::Rect2f det(boxes.front());
-      Shape2D truth = aligner.fit(*g, det, true);
+      Shape2D truth = aligner.fit(*g, cv::Rect2f(boxes.front()), true);
       truth = aligner.fit(*g, box_from_shape(truth), true);  // the tracker's acquisition
       add(*g, truth, true, img.held_out);
-      const float side = det.width;
-      for (int k = 0; k < kPositivePerturb + kNegativePerturb; ++k) {
-        const bool want_pos = k < kPositivePerturb;
-        const float mag = want_pos ? 0.06f : rng.range(0.25f, 0.8f);
-        const float ang = rng.range(0.f, 6.2831853f);
-        const float sc = want_pos ? rng.range(0.93f, 1.07f) : rng.range(0.6f, 1.5f);
-        const cv::Rect2f seed_box = box_from_shape(truth);
-        const float ns = seed_box.width * sc;
-        const cv::Rect2f b(seed_box.x + seed_box.width / 2 + mag * side * std::cos(ang) - ns / 2,
-                           seed_box.y + seed_box.height / 2 + mag * side * std::sin(ang) - ns / 2,
-                           ns, ns);
-        Shape2D fit = aligner.fit(*g, b);
-        fit = aligner.fit(*g, box_from_shape(fit));
-        const float e = nme(fit, truth);
-        if (want_pos && e < kPositiveNme) add(*g, fit, true, img.held_out);
-        if (!want_pos && e > kNegativeNme) add(*g, fit, false, img.held_out);
+      perturb(*g, truth, kPositivePerturb, kNegativePerturb, img.held_out);
+      // Occlusion: a flat box over most of the face, fitted from where the face was. Not
+      // in the paper's recipe; without it a grey box with the face's outline around it
+      // passes as a face.
+      for (int o = 0; o < kOcclusionsPerImage; ++o) {
+        g->copyTo(aug);
+        const cv::Rect2f fb = box_from_shape(truth);
+        const float cover = rng.range(0.7f, 1.1f);
+        const float cx = fb.x + fb.width / 2 + rng.range(-0.1f, 0.1f) * fb.width;
+        const float cy = fb.y + fb.height / 2 + rng.range(-0.1f, 0.1f) * fb.height;
+        const cv::Rect2f ob(cx - cover * fb.width / 2, cy - cover * fb.height / 2,
+                            cover * fb.width, cover * fb.height);
+        cv::rectangle(aug, cv::Rect(ob), cv::Scalar(rng.range(40.f, 220.f)), cv::FILLED);
+        Shape2D fit = aligner.fit(aug, fb);
+        fit = aligner.fit(aug, box_from_shape(fit));
+        add(aug, fit, false, img.held_out);
+      }
+      for (int a = 0; a < img.augmentations; ++a) {
+        const Eigen::Vector2f c = truth.colwise().mean().transpose();
+        const float rot = rng.range(-15.f, 15.f);
+        const float sc = rng.range(0.6f, 1.2f);
+        const cv::Mat m = cv::getRotationMatrix2D(cv::Point2f(c.x(), c.y()), rot, sc);
+        cv::warpAffine(*g, aug, m, g->size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+        const float gain = rng.range(0.6f, 1.3f), offset = rng.range(-30.f, 30.f);
+        aug.convertTo(aug, CV_8UC1, gain, offset + 128.f * (1.f - gain));
+        const float blur = rng.range(0.f, 1.5f);
+        if (blur > 0.5f) cv::GaussianBlur(aug, aug, cv::Size(0, 0), blur);
+        noise.create(aug.size(), CV_16SC1);
+        cv::randn(noise, 0, rng.range(0.f, 6.f));  // OpenCV's RNG: seeded below, deterministic
+        cv::add(aug, noise, aug, cv::noArray(), CV_8UC1);
+        Shape2D moved;
+        for (int i = 0; i < kNumPoints; ++i) {
+          moved(i, 0) = static_cast<float>(m.at<double>(0, 0) * truth(i, 0) + m.at<double>(0, 1) * truth(i, 1) + m.at<double>(0, 2));
+          moved(i, 1) = static_cast<float>(m.at<double>(1, 0) * truth(i, 0) + m.at<double>(1, 1) * truth(i, 1) + m.at<double>(1, 2));
+        }
+        Shape2D fit = aligner.fit(aug, box_from_shape(moved), true);
+        if (nme(fit, moved) < kPositiveNme) add(aug, fit, true, img.held_out);
+        perturb(aug, moved, 1, kNegativePerAugmentation, img.held_out);
       }
     }
   }
@@ -221,31 +286,28 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
     return m;
   }
   dlib::svm_c_linear_trainer<dlib::linear_kernel<Sample>> trainer;
-  trainer.set_c(kSvmC);
+  // Balanced classes: each class' total weight is the same whatever its count.
+  const double n_pos = std::max(1, rep.train_pos), n_neg = std::max(1, rep.train_neg);
+  trainer.set_c_class1(kSvmC * (n_pos + n_neg) / (2.0 * n_pos));
+  trainer.set_c_class2(kSvmC * (n_pos + n_neg) / (2.0 * n_neg));
   const auto df = trainer.train(train, labels);
   for (int i = 0; i < kFailureDims; ++i) m.w(i) = static_cast<float>(df.basis_vectors(0)(i));
   m.bias = static_cast<float>(-df.b);
 
-  // Threshold on the held-out images: the one that maximises balanced accuracy, biased to
-  // accepting aligned faces (ties go to the lowest threshold).
-  std::vector<float> cand;
-  for (const auto& [hf, pos] : held) cand.push_back(m.decision(hf));
-  std::sort(cand.begin(), cand.end());
-  float best_t = 0.f, best_acc = -1.f;
-  for (float t : cand) {
-    int tp = 0, tn = 0;
-    for (const auto& [hf, pos] : held) {
-      const bool acc = m.decision(hf) >= t;
-      tp += pos && acc;
-      tn += !pos && !acc;
-    }
-    const float a = 0.5f * (rep.held_pos ? static_cast<float>(tp) / rep.held_pos : 1.f) +
-                    0.5f * (rep.held_neg ? static_cast<float>(tn) / rep.held_neg : 1.f);
-    if (a > best_acc + 1e-6f) { best_acc = a; best_t = t; }
+  // Threshold on the held-out images: the highest that accepts kHeldOutPositiveAccept of
+  // their aligned fits (losing a face costs a re-detection; a missed failure costs a
+  // wrong avatar pose for a frame until the next check).
+  std::vector<float> pos_scores;
+  for (const auto& [hf, pos] : held) {
+    if (pos) pos_scores.push_back(m.decision(hf));
   }
-  // Midway to the next-lower candidate, so the chosen positive itself is not on the edge.
-  auto it = std::lower_bound(cand.begin(), cand.end(), best_t);
-  m.threshold = it != cand.begin() ? 0.5f * (best_t + *(it - 1)) : best_t;
+  std::sort(pos_scores.begin(), pos_scores.end());
+  if (!pos_scores.empty()) {
+    const auto k = static_cast<std::size_t>(
+        std::floor((1.f - kHeldOutPositiveAccept) * static_cast<float>(pos_scores.size())));
+    const float t = pos_scores[std::min(k, pos_scores.size() - 1)];
+    m.threshold = k > 0 ? 0.5f * (t + pos_scores[k - 1]) : t - 1e-3f;
+  }
   m.threshold = std::round(m.threshold * 1e6f) / 1e6f;
   m.w = (m.w * 1e6f).array().round() / 1e6f;
   m.bias = std::round(m.bias * 1e6f) / 1e6f;

@@ -27,7 +27,8 @@ Shape2D failure_reference_shape(const Shape3D& model_mean);
 
 /// \brief Normalised raw pixels of the face shape-normalised by the least-squares affine
 /// map from \p points to \p reference (zero mean, unit norm). Returns false (and leaves
-/// \p out undefined) when the patch is flat: no face texture to judge.
+/// \p out undefined) when the patch, or its inner face (eyes to lower lip), is flat:
+/// no face texture to judge (the tracker reports "flat-face-region").
 bool failure_features(const cv::Mat& gray, const Shape2D& points, const Shape2D& reference,
                       FailureFeature& out, cv::Mat& scratch);
 
@@ -48,6 +49,9 @@ Result<FailureModel> parse_failure_model(const std::string& text, const std::str
 struct FailureTrainingImage {
   cv::Mat gray;
   bool held_out = false;
+  /// Extra copies with random rotation, scale, gain, offset, noise and blur (photos:
+  /// one image each, so they need the variety that the video's frames have).
+  int augmentations = 0;
   std::string name;
 };
 
@@ -62,7 +66,8 @@ struct FailureTrainingReport {
 /// \brief Trains the failure detector the paper's way: positives are the converged fits
 /// started from the detector box (and from slightly perturbed boxes that converge to the
 /// same shape), negatives are fits started from strongly perturbed boxes that converged
-/// far (NME > 0.15) from it. Each image is also used mirrored. Deterministic for a given
+/// far (NME > 0.15) from it. Each image is also used mirrored. The threshold is the
+/// highest that still accepts 98% of the held-out positives. Deterministic for a given
 /// \p seed and inputs.
 FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& images,
                                     const Shape2D& reference, const Aligner& aligner,

@@ -182,6 +182,11 @@ FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource s
     reason = "face-too-small";
   } else if (outside > options_.max_outside_fraction * kNumPoints) {
     reason = "face-cut-by-border";
+  } else if (source == TrackSource::kTracked && have_last_ &&
+             std::abs(std::log(iod / eye_distance(last_raw_))) > std::log(options_.max_scale_jump)) {
+    // Faces do not change size by a quarter between frames; fits that collapse onto an
+    // occluder or a background patch do.
+    reason = "scale-jump";
   } else if (options_.failure_check) {
     if (!failure_features(gray, raw, failure_model_.reference, feature_, scratch_)) {
       reason = "flat-face-region";

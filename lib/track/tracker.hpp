@@ -37,6 +37,7 @@ struct TrackerOptions {
   float min_ncc = 0.35f;          ///< below this NCC peak the face is lost
   float min_eye_distance_px = 12.f;  ///< smaller faces are reported as too small
   float max_outside_fraction = 0.25f;  ///< landmarks outside the frame before "cut by border"
+  float max_scale_jump = 1.25f;   ///< eye-distance ratio between frames before "scale-jump"
   float frame_interval_s = 1.f / 30.f;  ///< dt when timestamps are missing or not increasing
 };
 

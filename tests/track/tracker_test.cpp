@@ -22,6 +22,7 @@ constexpr int kShiftPx = 40;
 constexpr int kOcclusionFrames = 10;
 constexpr int kOcclusionMinFail = 9;
 constexpr int kRecoveryFrames = 3;
+constexpr float kOcclusionMargin = 0.1f;     // of the landmarks' extent, each side
 constexpr float kMirrorToleranceDeg = 3.f;   // median error of negated yaw/roll, equal pitch
 constexpr float kRotationToleranceDeg = 2.f;
 constexpr float kRotationDeg = 15.f;
@@ -78,14 +79,15 @@ TEST(Tracker, CarphoneTracksAndRollFollowsEyeLine) {
   EXPECT_LE(median(roll_err), kRollVsEyeLineDeg);
 }
 
-TEST(Tracker, ReinitialisationFollowsFrameJumps) {
+// The upscaled clip jumps by +-jump px every 10 frames (offsets 0, +j, 0, -j, ...).
+int jumps_kept(int jump, std::size_t& n_jumps) {
   const auto frames = test::carphone_gray();
   std::vector<cv::Mat> shifted;
-  int offset = 0;
+  int offset = 0, sign = 1;
   std::vector<int> jump_frames;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     if (i > 0 && i % 10 == 0) {
-      offset = offset == 0 ? kShiftPx : (offset > 0 ? -kShiftPx : kShiftPx);
+      if (offset == 0) { offset = sign * jump; sign = -sign; } else { offset = 0; }
       jump_frames.push_back(static_cast<int>(i));
     }
     const cv::Mat big = test::upscale_640(frames[i]);
@@ -103,8 +105,23 @@ TEST(Tracker, ReinitialisationFollowsFrameJumps) {
                   to_string(states[j].source), states[j].reason.c_str());
     }
   }
-  std::printf("shift re-init: %d of %zu jumps kept without re-detection\n", kept, jump_frames.size());
-  EXPECT_GE(kept, static_cast<int>(std::ceil(kMinJumpsKept * jump_frames.size())));
+  std::printf("shift re-init, %d px jumps: %d of %zu kept without re-detection\n", jump, kept,
+              jump_frames.size());
+  n_jumps = jump_frames.size();
+  return kept;
+}
+
+TEST(Tracker, ReinitialisationFollowsFrameJumps) {
+  std::size_t n = 0;
+  const int kept = jumps_kept(kShiftPx, n);
+  EXPECT_GE(kept, static_cast<int>(std::ceil(kMinJumpsKept * n)));
+}
+
+// Twice the required jump (offsets alternating +40 / -40): reported, same bar.
+TEST(Tracker, ReinitialisationFollowsDoubleJumps) {
+  std::size_t n = 0;
+  const int kept = jumps_kept(2 * kShiftPx, n);
+  EXPECT_GE(kept, static_cast<int>(std::ceil(kMinJumpsKept * n)));
 }
 
 TEST(Tracker, GreyBoxOverFaceFailsThenRecovers) {
@@ -115,8 +132,14 @@ TEST(Tracker, GreyBoxOverFaceFailsThenRecovers) {
   for (std::size_t i = 0; i < frames.size(); ++i) {
     cv::Mat f = frames[i].clone();
     if (static_cast<int>(i) >= start && static_cast<int>(i) < start + kOcclusionFrames) {
-      const cv::Rect2f b = box_from_shape(clean[i].points);
-      cv::rectangle(f, cv::Rect(b), cv::Scalar(128), cv::FILLED);
+      // The whole face: the landmarks' bounding box and a margin (the detector-convention
+      // box leaves the chin out).
+      const Eigen::RowVector2f lo = clean[i].points.colwise().minCoeff();
+      const Eigen::RowVector2f hi = clean[i].points.colwise().maxCoeff();
+      const Eigen::RowVector2f m = kOcclusionMargin * (hi - lo);
+      cv::rectangle(f, cv::Point(cvRound(lo.x() - m.x()), cvRound(lo.y() - m.y())),
+                    cv::Point(cvRound(hi.x() + m.x()), cvRound(hi.y() + m.y())), cv::Scalar(128),
+                    cv::FILLED);
     }
     occluded.push_back(f);
   }
@@ -124,6 +147,7 @@ TEST(Tracker, GreyBoxOverFaceFailsThenRecovers) {
   int failed = 0;
   for (int i = start; i < start + kOcclusionFrames; ++i) {
     failed += !states[i].ok;
+    std::printf("  occluded frame %d: ok %d reason %s\n", i, states[i].ok, states[i].reason.c_str());
     if (states[i].ok) std::printf("  occluded frame %d reported ok (confidence %.2f)\n", i, states[i].confidence);
   }
   int recovered_after = -1;
@@ -217,6 +241,107 @@ TEST(Tracker, StillImageWithNoiseHasLittleJitter) {
   const float sd = static_cast<float>(std::sqrt(var / (kJitterFrames - from)));
   std::printf("jitter: landmark std %.3f px = %.4f of the eye distance (%.1f px)\n", sd, sd / iod, iod);
   EXPECT_LE(sd / iod, kMaxJitter);
+}
+
+}  // namespace
+}  // namespace guise::track
+
+namespace guise::track {
+namespace {
+
+TEST(TrackerBadInput, EmptyWrongTypeAndTinyFrames) {
+  Tracker& t = tracker();
+  t.reset();
+  const FaceState e = t.process(cv::Mat(), 0);
+  EXPECT_FALSE(e.ok);
+  EXPECT_EQ(e.reason, "empty-frame");
+  const FaceState c = t.process(cv::Mat(480, 640, CV_8UC3, cv::Scalar(1, 2, 3)), 0);
+  EXPECT_FALSE(c.ok);
+  EXPECT_EQ(c.reason, "not-gray8");
+  const FaceState s = t.process(cv::Mat(16, 16, CV_8UC1, cv::Scalar(9)), 0);
+  EXPECT_FALSE(s.ok);
+  EXPECT_EQ(s.reason, "frame-too-small");
+  const FaceState f = t.process(cv::Mat(480, 640, CV_32FC1, cv::Scalar(0.5)), 0);
+  EXPECT_FALSE(f.ok);
+}
+
+TEST(TrackerBadInput, GreyAndNoiseFramesHaveNoFace) {
+  Tracker& t = tracker();
+  t.reset();
+  const FaceState g = t.process(cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)), 0);
+  EXPECT_FALSE(g.ok);
+  EXPECT_EQ(g.reason, "no-face");
+  cv::Mat noise(480, 640, CV_8UC1);
+  cv::theRNG().state = 12345;
+  cv::randu(noise, 0, 256);
+  const FaceState n = t.process(noise, 1);
+  EXPECT_FALSE(n.ok);
+  EXPECT_FALSE(n.reason.empty());
+}
+
+TEST(TrackerBadInput, GreyFrameWhileTrackingLosesTheFace) {
+  Tracker& t = tracker();
+  t.reset();
+  const auto frames = test::carphone_gray();
+  ASSERT_TRUE(t.process(frames[0], 0).ok);
+  const FaceState g = t.process(cv::Mat(frames[0].size(), CV_8UC1, cv::Scalar(128)), 1);
+  EXPECT_FALSE(g.ok);
+  EXPECT_FALSE(g.reason.empty());
+  EXPECT_TRUE(t.process(frames[1], 2).ok);
+}
+
+TEST(TrackerBadInput, TinyFaceIsNotTracked) {
+  Tracker& t = tracker();
+  t.reset();
+  cv::Mat small;
+  cv::resize(test::carphone_gray().front(), small, cv::Size(64, 52), 0, 0, cv::INTER_AREA);
+  const FaceState s = t.process(small, 0);
+  EXPECT_FALSE(s.ok);
+  std::printf("tiny face (64x52 frame): reason %s\n", s.reason.c_str());
+  EXPECT_FALSE(s.reason.empty());
+}
+
+TEST(TrackerBadInput, FaceCutByTheBorder) {
+  Tracker& t = tracker();
+  t.reset();
+  const cv::Mat f = test::upscale_640(test::carphone_gray().front());
+  const FaceState whole = t.process(f, 0);
+  ASSERT_TRUE(whole.ok);
+  // Move the face so its centre is at the left border: half of it is outside.
+  const float cx = whole.points.col(0).mean();
+  cv::Mat cut;
+  const cv::Matx23f m(1.f, 0.f, -cx, 0.f, 1.f, 0.f);
+  cv::warpAffine(f, cut, m, f.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  t.reset();
+  const FaceState s = t.process(cut, 1);
+  std::printf("face cut by the border: ok %d reason %s\n", s.ok, s.reason.c_str());
+  EXPECT_FALSE(s.ok);
+  EXPECT_FALSE(s.reason.empty());
+}
+
+// Two people: start on the larger, then keep that one even when the other grows.
+TEST(TrackerBadInput, SeveralFacesKeepsTheTrackedOne) {
+  Tracker& t = tracker();
+  t.reset();
+  const auto frames = test::carphone_gray();
+  auto two = [&](int i, double right_scale) {
+    cv::Mat left, right, canvas(480, 960, CV_8UC1, cv::Scalar(90));
+    cv::resize(frames[i], left, cv::Size(440, 360));
+    cv::resize(frames[i], right, cv::Size(), 2.5 * right_scale / 1.0, 2.5 * right_scale);
+    left.copyTo(canvas(cv::Rect(0, 0, left.cols, left.rows)));
+    const cv::Rect r(960 - right.cols, 0, right.cols, std::min(480, right.rows));
+    right(cv::Rect(0, 0, r.width, r.height)).copyTo(canvas(r));
+    return canvas;
+  };
+  const FaceState first = t.process(two(0, 0.8), 0);  // right copy smaller
+  ASSERT_TRUE(first.ok) << first.reason;
+  EXPECT_LT(first.points.col(0).mean(), 440.f) << "started on the smaller face";
+  int on_left = 0;
+  for (int i = 1; i < 20; ++i) {
+    const FaceState s = t.process(two(i, 1.05), test::frame_time(i));  // now the right one is larger
+    on_left += s.ok && s.points.col(0).mean() < 440.f;
+  }
+  EXPECT_EQ(on_left, 19) << "jumped to the other person";
 }
 
 }  // namespace
