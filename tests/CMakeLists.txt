@@ -21,9 +21,9 @@ function(guise_tests stage)
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
-guise_tests(core guise_core)
+guise_tests(core guise_core opencv_imgcodecs)
 guise_tests(config guise_config)
-guise_tests(io guise_io)
+guise_tests(io guise_io opencv_imgcodecs)
 guise_tests(track guise_track)
 guise_tests(avatar guise_avatar)
 guise_tests(transfer guise_transfer)
@@ -39,3 +39,7 @@ foreach(t ${cli_tests})
   set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
                        TIMEOUT 300)
 endforeach()
+
+# The protocol fuzzer (clang, libFuzzer, ASan+UBSan), bounded iterations.
+add_test(NAME fuzz.protocol COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_protocol_fuzz.sh)
+set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" TIMEOUT 600)
