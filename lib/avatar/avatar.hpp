@@ -21,6 +21,20 @@ struct Pupil {
   float radius = 0;
 };
 
+/// \brief The avatar's landmarks for a named expression ("joy", "surprise", ...): real
+/// pairs for the semantic term of the transfer (eq. 9) when the user records the same one.
+struct Keyframe {
+  std::string name;
+  Landmarks landmarks;
+};
+
+/// \brief What the renderer shows around the face.
+enum class BackgroundMode {
+  kKeep,    ///< the avatar image's own background, deformed smoothly with the face
+  kColour,  ///< a flat colour
+  kImage,   ///< another image (\c background_image)
+};
+
 /// \brief One still avatar: an image and what is known about its face.
 struct Avatar {
   std::string name;
@@ -29,6 +43,12 @@ struct Avatar {
   std::array<Pupil, 2> pupils;  ///< [0] the avatar's right eye (points 36-41), [1] left (42-47)
   bool has_pupils = false;
   std::vector<cv::Point2f> mouth_interior;  ///< optional polygon; empty = inner lips 60-67
+  std::vector<Keyframe> keyframes;          ///< optional expression keyframes
+  BackgroundMode background = BackgroundMode::kKeep;
+  cv::Scalar background_colour{0, 0, 0};    ///< BGR, for kColour
+  cv::Mat background_image;                 ///< BGR, for kImage
+  std::string author;                       ///< from the package ("" for built-ins)
+  std::string licence;
 };
 
 /// \brief Names of the avatars built into guise ("mask", "cartoon", "robot").

@@ -1,10 +1,40 @@
 #include "avatar/load.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <cstdlib>
 
 #include <fmt/format.h>
 
+#include "avatar/import.hpp"
+#include "avatar/package.hpp"
+
 namespace guise::avatar {
+namespace {
+
+namespace fs = std::filesystem;
+
+bool is_image_file(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".ppm" || ext == ".pgm" ||
+         ext == ".bmp";
+}
+
+Result<Avatar> load_path(const fs::path& p) {
+  std::error_code ec;
+  if (fs::is_directory(p, ec)) return load_package(p);
+  if (is_image_file(p)) {
+    auto aligner = track::Aligner::load();
+    if (!aligner) return aligner.error();
+    return import_avatar(p, {}, **aligner);
+  }
+  return make_error(Errc::kUnsupported,
+                    fmt::format("avatar '{}': not an avatar package folder nor a PNG/JPEG image",
+                                p.string()));
+}
+
+}  // namespace
 
 std::filesystem::path default_avatar_dir() {
   if (const char* x = std::getenv("XDG_DATA_HOME"); x && *x) {
@@ -19,17 +49,16 @@ Result<Avatar> load_avatar(std::string_view ref, const std::filesystem::path& us
     if (ref == name) return make_builtin_avatar(name);
   }
   std::error_code ec;
-  const std::filesystem::path as_path(ref);
-  if (std::filesystem::exists(as_path, ec) ||
-      (!user_dir.empty() && std::filesystem::exists(user_dir / as_path, ec))) {
-    return make_error(Errc::kUnsupported,
-                      fmt::format("avatar '{}': avatar packages and images are not supported by "
-                                  "this version yet; use a built-in avatar: mask, cartoon, robot",
-                                  ref));
+  // A package name in the user folder first, then a path (package folder or image).
+  if (!user_dir.empty() && valid_package_name(ref) && fs::is_directory(user_dir / std::string(ref), ec)) {
+    return load_package(user_dir / std::string(ref));
   }
+  const fs::path as_path(ref);
+  if (fs::exists(as_path, ec)) return load_path(as_path);
   return make_error(Errc::kNotFound,
                     fmt::format("avatar '{}' not found: not a built-in avatar (mask, cartoon, "
-                                "robot) and not in {}", ref, user_dir.string()));
+                                "robot), not a package in {} and not a file; list them with "
+                                "`guisectl avatar list`", ref, user_dir.string()));
 }
 
 }  // namespace guise::avatar

@@ -1,0 +1,126 @@
+#include "avatar/import.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "avatar/package.hpp"
+#include "track/detector.hpp"
+
+namespace guise::avatar {
+namespace {
+
+struct Canvas {
+  cv::Mat gray;
+  double scale = 1;  // canvas pixels per image pixel
+  int pad = 0;       // image pixels added on each side before scaling
+};
+
+Canvas make_canvas(const cv::Mat& bgr, const ImportOptions& o) {
+  Canvas c;
+  cv::Mat gray;
+  cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+  const int longer = std::max(bgr.cols, bgr.rows);
+  c.pad = static_cast<int>(std::lround(o.pad_fraction * longer));
+  cv::Mat padded;
+  cv::copyMakeBorder(gray, padded, c.pad, c.pad, c.pad, c.pad, cv::BORDER_REPLICATE);
+  const int side = std::max(padded.cols, padded.rows);
+  double k = 1.0;
+  if (side < o.min_canvas_px) k = static_cast<double>(o.min_canvas_px) / side;
+  if (side > o.max_canvas_px) k = static_cast<double>(o.max_canvas_px) / side;
+  // Faces of min_face_px must reach the HOG window in the detector's copy.
+  c.scale = k;
+  if (k != 1.0) {
+    cv::resize(padded, c.gray, cv::Size(), k, k, k < 1 ? cv::INTER_AREA : cv::INTER_CUBIC);
+  } else {
+    c.gray = padded;
+  }
+  return c;
+}
+
+std::vector<cv::Rect> detect(const Canvas& c, const ImportOptions& o) {
+  track::DetectorOptions d;
+  const double min_face_canvas = std::max(1.0, o.min_face_px * c.scale);
+  d.min_face_fraction = static_cast<float>(min_face_canvas / c.gray.rows);
+  d.fallback_full_resolution = false;
+  track::Detector det(d);
+  std::vector<cv::Rect> boxes = det.detect(c.gray);
+  std::stable_sort(boxes.begin(), boxes.end(),
+                   [](const cv::Rect& a, const cv::Rect& b) { return a.area() > b.area(); });
+  return boxes;
+}
+
+}  // namespace
+
+int count_faces(const cv::Mat& bgr, const ImportOptions& options) {
+  if (bgr.empty()) return 0;
+  return static_cast<int>(detect(make_canvas(bgr, options), options).size());
+}
+
+Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
+                              const track::Aligner& aligner, const std::string& origin) {
+  if (bgr.empty() || bgr.type() != CV_8UC3) {
+    return make_error(Errc::kInvalidArgument, fmt::format("{}: not an 8-bit colour image", origin));
+  }
+  const Canvas c = make_canvas(bgr, o);
+  const std::vector<cv::Rect> boxes = detect(c, o);
+  if (boxes.empty()) {
+    return make_error(Errc::kNotFound,
+                      fmt::format("{}: no face found; for a drawing, a mask or a face the detector "
+                                  "misses, place the 68 points by hand with `guisectl annotate {}`",
+                                  origin, origin));
+  }
+  const int k = o.face_index < 0 ? 0 : o.face_index;
+  if (k >= static_cast<int>(boxes.size())) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("{}: --face {} asked for, but {} face{} found (numbered from 0, "
+                                  "largest first)", origin, o.face_index, boxes.size(),
+                                  boxes.size() == 1 ? "" : "s"));
+  }
+  const track::Shape2D fitted = aligner.fit(c.gray, cv::Rect2f(boxes[k]), true);
+  Avatar a;
+  a.name = o.name;
+  a.image = bgr.clone();
+  const float inv = static_cast<float>(1.0 / c.scale);
+  const float maxx = static_cast<float>(bgr.cols - 1), maxy = static_cast<float>(bgr.rows - 1);
+  for (int i = 0; i < 68; ++i) {
+    // A tight crop may cut the jaw: points past the border are moved onto it.
+    a.landmarks(i, 0) = std::clamp(fitted(i, 0) * inv - static_cast<float>(c.pad), 0.f, maxx);
+    a.landmarks(i, 1) = std::clamp(fitted(i, 1) * inv - static_cast<float>(c.pad), 0.f, maxy);
+  }
+  if (auto ok = validate_landmarks(a.landmarks, bgr.size(), "/landmarks"); !ok) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("{}: the face found gives an unusable annotation ({}); annotate "
+                                  "it with `guisectl annotate {}`", origin, ok.error().message, origin));
+  }
+  // Pupils at the eye centres, iris radius from the eye width (a typical iris is about
+  // 40% of the corner distance across).
+  for (int e = 0; e < 2; ++e) {
+    const int b = 36 + 6 * e;
+    cv::Point2f ctr(0, 0);
+    for (int i = b; i < b + 6; ++i) ctr += cv::Point2f(a.landmarks(i, 0), a.landmarks(i, 1));
+    ctr *= 1.f / 6.f;
+    const float width = (a.landmarks.row(b + 3) - a.landmarks.row(b)).norm();
+    a.pupils[e] = {ctr, std::max(1.f, 0.2f * width)};
+  }
+  a.has_pupils = true;
+  return a;
+}
+
+Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
+                             const track::Aligner& aligner) {
+  cv::Mat bgr = cv::imread(image_path.string(), cv::IMREAD_COLOR);
+  if (bgr.empty()) {
+    return make_error(Errc::kCorrupt,
+                      fmt::format("{}: cannot read the image (missing, or not PNG/JPEG/PPM)",
+                                  image_path.string()));
+  }
+  ImportOptions o = options;
+  if (o.name.empty()) o.name = image_path.stem().string();
+  return annotate_image(bgr, o, aligner, image_path.string());
+}
+
+}  // namespace guise::avatar

@@ -1,0 +1,44 @@
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include "avatar/avatar.hpp"
+#include "core/result.hpp"
+#include "track/aligner.hpp"
+
+namespace guise::avatar {
+
+/// \brief Options of the automatic annotation of a photo.
+struct ImportOptions {
+  std::string name;      ///< avatar name; empty: the image file's stem
+  int face_index = -1;   ///< -1: the largest face; K >= 0: the K-th face, largest first
+  /// Border added on every side, as a fraction of the longer image side, so that a face
+  /// filling the whole image (a passport crop) still has the context the detector needs.
+  float pad_fraction = 0.35f;
+  /// Smallest face searched, pixels of the original image (a 90 px face in a 1000 px
+  /// scene must be found; dlib's HOG window is 80 px, so the image is upscaled to reach it).
+  int min_face_px = 60;
+  /// Padded images smaller than this (longer side, pixels) are upscaled first.
+  int min_canvas_px = 400;
+  /// Padded images larger than this are downscaled (time), unless faces would drop below
+  /// min_face_px.
+  int max_canvas_px = 2400;
+};
+
+/// \brief Annotates a human-like face in \p bgr with the tracker's detector and 68-point
+/// aligner (pad, rescale, detect, fit with mirror averaging). No face: an error that
+/// points to `guisectl annotate`. Pupils are set from the eye landmarks.
+Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& options,
+                              const track::Aligner& aligner, const std::string& origin = "image");
+
+/// \brief Reads \p image_path (PNG/JPEG/PPM) and annotate_image()s it.
+Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
+                             const track::Aligner& aligner);
+
+/// \brief How many faces annotate_image() finds in \p bgr (for `--face K` messages).
+int count_faces(const cv::Mat& bgr, const ImportOptions& options);
+
+}  // namespace guise::avatar

@@ -1,0 +1,22 @@
+#pragma once
+
+#include <Eigen/Core>
+
+#include "transfer/fap.hpp"
+
+namespace guise::transfer {
+
+/// \brief The mapping R between the user's and the avatar's basis coefficients.
+using Mapping = Eigen::Matrix<float, kBasisModes, kBasisModes>;
+
+/// \brief Solves eq. 9, min_R alpha ||R - I||^2 + (1 - alpha) sum_e ||R p_e - q_e||^2, in
+/// closed form: R = (alpha I + (1-alpha) Q P^T)(alpha I + (1-alpha) P P^T)^-1.
+///
+/// alpha = 1 gives R = I; alpha = 0 gives the truncated-SVD solution of eq. 13-15,
+/// R = Q P^T V~ S~^-1 U~^T over the non-zero singular values of P P^T. Columns of \p p and
+/// \p q are p_e and q_e (eq. 10-11). For 0 < alpha, R v = v exactly for v orthogonal to
+/// span(P). Deterministic.
+Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
+                      const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha);
+
+}  // namespace guise::transfer

@@ -1,0 +1,84 @@
+#include "transfer/mapping.hpp"
+
+#include <cstring>
+#include <random>
+
+#include <Eigen/SVD>
+
+#include <gtest/gtest.h>
+
+namespace guise::transfer {
+namespace {
+
+constexpr float kIdentityTol = 1e-6f;
+constexpr float kSemanticTol = 2e-2f;   // relative ||R p - q|| / ||q|| at alpha = 1e-3
+constexpr float kOrthogonalTol = 1e-4f;
+
+using Cols = Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>;
+
+void random_pq(int n, Cols& p, Cols& q, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g(0.f, 5.f);  // millimetre-sized coefficients
+  p.resize(kBasisModes, n);
+  q.resize(kBasisModes, n);
+  for (int c = 0; c < n; ++c) {
+    for (int k = 0; k < kBasisModes; ++k) {
+      p(k, c) = g(rng);
+      q(k, c) = g(rng);
+    }
+  }
+}
+
+// A vector orthogonal to the columns of p.
+Coeffs orthogonal_to(const Cols& p, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g;
+  Coeffs v;
+  for (int k = 0; k < kBasisModes; ++k) v(k) = g(rng);
+  const Eigen::MatrixXd pd = p.cast<double>();
+  Eigen::VectorXd vd = v.cast<double>();
+  vd -= pd * pd.colPivHouseholderQr().solve(vd);
+  return vd.cast<float>();
+}
+
+TEST(Mapping, AlphaOneIsTheIdentity) {
+  Cols p, q;
+  random_pq(6, p, q, 1);
+  const Mapping r = solve_mapping(p, q, 1.f);
+  EXPECT_LT((r - Mapping::Identity()).cwiseAbs().maxCoeff(), kIdentityTol);
+}
+
+TEST(Mapping, SmallAlphaMapsPToQAndKeepsTheOrthogonalComplement) {
+  Cols p, q;
+  random_pq(6, p, q, 2);
+  const Mapping r = solve_mapping(p, q, 1e-3f);
+  for (int c = 0; c < 6; ++c) {
+    EXPECT_LT((r * p.col(c) - q.col(c)).norm() / q.col(c).norm(), kSemanticTol) << c;
+  }
+  const Coeffs v = orthogonal_to(p, 3);
+  EXPECT_LT((r * v - v).norm() / v.norm(), kOrthogonalTol);
+}
+
+TEST(Mapping, AlphaZeroIsTheTruncatedSvdSolution) {
+  Cols p, q;
+  random_pq(6, p, q, 4);
+  const Mapping r = solve_mapping(p, q, 0.f);
+  for (int c = 0; c < 6; ++c) {
+    EXPECT_LT((r * p.col(c) - q.col(c)).norm() / q.col(c).norm(), kOrthogonalTol) << c;
+  }
+  // rank(R) <= |E|: directions outside span(P) are dropped (eq. 14-15).
+  const Coeffs v = orthogonal_to(p, 5);
+  EXPECT_LT((r * v).norm() / v.norm(), kOrthogonalTol);
+  Eigen::JacobiSVD<Eigen::MatrixXf> svd(r);
+  EXPECT_LT(svd.singularValues()(6), 1e-3f * svd.singularValues()(0));
+}
+
+TEST(Mapping, IsDeterministic) {
+  Cols p, q;
+  random_pq(7, p, q, 6);
+  const Mapping a = solve_mapping(p, q, 1e-3f), b = solve_mapping(p, q, 1e-3f);
+  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), sizeof(float) * a.size()));
+}
+
+}  // namespace
+}  // namespace guise::transfer
