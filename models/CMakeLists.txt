@@ -6,3 +6,8 @@ target_link_libraries(build_shape_model PRIVATE guise_track)
 
 add_executable(train_failure_detector train_failure_detector.cpp)
 target_link_libraries(train_failure_detector PRIVATE guise_track opencv_videoio opencv_imgcodecs)
+
+# Expression synthesis M_e (eq. 8) from a multi-subject expression database; no such
+# database is in the registries, so no trained model is committed (docs/transfer.md).
+add_executable(train_expression_synthesis train_expression_synthesis.cpp)
+target_link_libraries(train_expression_synthesis PRIVATE guise_transfer)

@@ -26,7 +26,10 @@ Canvas make_canvas(const cv::Mat& bgr, const ImportOptions& o) {
   const int longer = std::max(bgr.cols, bgr.rows);
   c.pad = static_cast<int>(std::lround(o.pad_fraction * longer));
   cv::Mat padded;
-  cv::copyMakeBorder(gray, padded, c.pad, c.pad, c.pad, c.pad, cv::BORDER_REPLICATE);
+  // A flat border of the image's mean: a replicated border grows streaks in which the
+  // HOG detector finds false faces larger than the real one.
+  cv::copyMakeBorder(gray, padded, c.pad, c.pad, c.pad, c.pad, cv::BORDER_CONSTANT,
+                     cv::mean(gray));
   const int side = std::max(padded.cols, padded.rows);
   double k = 1.0;
   if (side < o.min_canvas_px) k = static_cast<double>(o.min_canvas_px) / side;
@@ -41,13 +44,30 @@ Canvas make_canvas(const cv::Mat& bgr, const ImportOptions& o) {
   return c;
 }
 
+double overlap(const cv::Rect& a, const cv::Rect& b) {
+  const double i = (a & b).area();
+  return i / std::max(1.0, static_cast<double>(std::min(a.area(), b.area())));
+}
+
 std::vector<cv::Rect> detect(const Canvas& c, const ImportOptions& o) {
-  track::DetectorOptions d;
-  const double min_face_canvas = std::max(1.0, o.min_face_px * c.scale);
-  d.min_face_fraction = static_cast<float>(min_face_canvas / c.gray.rows);
-  d.fallback_full_resolution = false;
-  track::Detector det(d);
-  std::vector<cv::Rect> boxes = det.detect(c.gray);
+  // HOG is brittle near its window size: a face of about 90 px is found at one scale and
+  // missed at a slightly different one. Search at two scales (faces down to min_face_px
+  // and down to 2/3 of it) and merge, capping the searched image size for time.
+  std::vector<cv::Rect> boxes;
+  const int side = std::max(c.gray.cols, c.gray.rows);
+  for (double f : {1.0, 2.0 / 3.0}) {
+    track::DetectorOptions d;
+    double min_face_canvas = std::max(1.0, o.min_face_px * f * c.scale);
+    min_face_canvas = std::max(min_face_canvas, d.hog_window_px * side / static_cast<double>(o.max_search_px));
+    d.min_face_fraction = static_cast<float>(min_face_canvas / c.gray.rows);
+    d.fallback_full_resolution = false;
+    track::Detector det(d);
+    for (const cv::Rect& b : det.detect(c.gray)) {
+      bool dup = false;
+      for (const cv::Rect& k : boxes) dup = dup || overlap(b, k) > 0.5;
+      if (!dup) boxes.push_back(b);
+    }
+  }
   std::stable_sort(boxes.begin(), boxes.end(),
                    [](const cv::Rect& a, const cv::Rect& b) { return a.area() > b.area(); });
   return boxes;
@@ -80,7 +100,10 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
                                   "largest first)", origin, o.face_index, boxes.size(),
                                   boxes.size() == 1 ? "" : "s"));
   }
-  const track::Shape2D fitted = aligner.fit(c.gray, cv::Rect2f(boxes[k]), true);
+  // Two passes as the tracker acquires a face: the detector box, then the box of the
+  // predictor's training convention refined from that first shape.
+  const track::Shape2D first = aligner.fit(c.gray, cv::Rect2f(boxes[k]), true);
+  const track::Shape2D fitted = aligner.fit(c.gray, track::box_from_shape(first), true);
   Avatar a;
   a.name = o.name;
   a.image = bgr.clone();

@@ -26,6 +26,8 @@ struct ImportOptions {
   /// Padded images larger than this are downscaled (time), unless faces would drop below
   /// min_face_px.
   int max_canvas_px = 2400;
+  /// The detector's resized copy is kept under this size (longer side): bounds the time.
+  int max_search_px = 3200;
 };
 
 /// \brief Annotates a human-like face in \p bgr with the tracker's detector and 68-point

@@ -173,6 +173,9 @@ Result<Avatar> parse_package(const std::string& text, const fs::path& dir, const
   } catch (const json::parse_error& e) {
     return make_error(Errc::kInvalidArgument,
                       fmt::format("{}: not valid JSON (byte {}): {}{}", origin, e.byte, e.what(), kFixHint));
+  } catch (const json::exception& e) {  // e.g. a number too large for a double
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("{}: not valid JSON: {}{}", origin, e.what(), kFixHint));
   }
   if (!j.is_object()) return c.fail("", "expected a JSON object");
   if (!j.contains("version")) return c.fail("/version", fmt::format("missing (expected {})", kPackageVersion));
