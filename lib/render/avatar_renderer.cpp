@@ -205,6 +205,18 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   return {};
 }
 
+avatar::Landmarks AvatarRenderer::to_output(const avatar::Landmarks& p) const {
+  avatar::Landmarks q = p;
+  if (framing_.empty()) return q;
+  const cv::Matx23d a(framing_.ptr<double>());
+  for (int i = 0; i < 68; ++i) {
+    const double x = p(i, 0), y = p(i, 1);
+    q(i, 0) = static_cast<float>(a(0, 0) * x + a(0, 1) * y + a(0, 2));
+    q(i, 1) = static_cast<float>(a(1, 0) * x + a(1, 1) * y + a(1, 2));
+  }
+  return q;
+}
+
 RenderInput AvatarRenderer::neutral_input() const {
   RenderInput in;
   in.avatar = prepared_;

@@ -91,6 +91,9 @@ class AvatarRenderer {
   RenderInput neutral_input() const;
   /// \brief The avatar's 68 points framed into the output.
   const avatar::Landmarks& neutral_target() const { return framed_points_; }
+  /// \brief \p avatar_points (avatar image pixels, e.g. the transfer's shape) mapped into
+  /// the output frame with framing(): what RenderInput::target wants.
+  avatar::Landmarks to_output(const avatar::Landmarks& avatar_points) const;
   /// \brief The 2x3 (CV_64F) map from avatar image pixels to output pixels.
   const cv::Mat& framing() const { return framing_; }
   /// \brief The framed avatar as set (before the irises are removed).

@@ -74,6 +74,13 @@ void MouthScratch::reserve(cv::Size size) {
   warped.create(s, CV_8UC3);
 }
 
+float mouth_openness_of(const avatar::Landmarks& p) {
+  const cv::Point2f gap = pt(p, 66) - pt(p, 62), width = pt(p, 64) - pt(p, 60);
+  const float w = std::hypot(width.x, width.y);
+  const float o = w > 1e-6f ? std::hypot(gap.x, gap.y) / (0.5f * w) : 0.f;
+  return std::isfinite(o) ? std::clamp(o, 0.f, 1.f) : 0.f;
+}
+
 float inner_mouth_area(const avatar::Landmarks& p) {
   float a = 0;
   for (int k = 0; k < 8; ++k) {

@@ -51,6 +51,10 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
 void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
                            float mouth_openness, MouthScratch& scratch);
 
+/// \brief A face's mouth opening for RenderInput::mouth_openness: the inner-lip gap
+/// (62-66) over half the inner mouth width (60-64), clamped to 0..1. 0 for NaN input.
+float mouth_openness_of(const avatar::Landmarks& points);
+
 /// \brief Twice the area of the inner-lip polygon (60-67) of \p points.
 float inner_mouth_area(const avatar::Landmarks& points);
 

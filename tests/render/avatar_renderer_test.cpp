@@ -41,6 +41,13 @@ TEST(AvatarRenderer, NeutralInputReproducesTheFramedNeutralAvatar) {
   }
 }
 
+TEST(AvatarRenderer, MapsAvatarShapesIntoTheOutputFrame) {
+  auto r = cpu_renderer();
+  const auto a = avatar::make_builtin_avatar("robot", 300).value();
+  ASSERT_TRUE(r->set_avatar(a).ok());
+  EXPECT_LT((r->to_output(a.landmarks) - r->neutral_target()).cwiseAbs().maxCoeff(), 1e-3f);
+}
+
 TEST(AvatarRenderer, ParsesBackendAndMouthNames) {
   EXPECT_EQ(parse_backend("auto"), Backend::kAuto);
   EXPECT_EQ(parse_backend("gles"), Backend::kGles);

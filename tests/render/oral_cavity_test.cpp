@@ -149,6 +149,16 @@ TEST(OralCavity, SyntheticMouthNeverShowsTheCamera) {
   EXPECT_EQ(green_pixels(f.out.pixels()), 0);
 }
 
+TEST(OralCavity, MouthOpennessGrowsWithTheGapAndIsBounded) {
+  const avatar::Landmarks closed = user_face(0);
+  EXPECT_LT(mouth_openness_of(closed), 0.1f);
+  EXPECT_GT(mouth_openness_of(user_face(20)), mouth_openness_of(user_face(8)));
+  EXPECT_EQ(mouth_openness_of(user_face(500)), 1.f);
+  avatar::Landmarks bad = closed;
+  bad(66, 1) = std::nanf("");
+  EXPECT_EQ(mouth_openness_of(bad), 0.f);
+}
+
 TEST(OralCavity, AClosedMouthShowsNoCavity) {
   auto r = renderer(MouthMode::kUser);
   Frames f;
