@@ -181,6 +181,40 @@ TEST(AvatarRenderer, ExtremeLandmarkLayoutsRenderOrRefuseButNeverTear) {
   EXPECT_FALSE(r->render(in, nullptr, out.frame).ok());
 }
 
+TEST(AvatarRenderer, RandomLayoutsAndTargetsRenderOrRefuseWithoutCrashing) {
+  cv::RNG rng(20261212);  // seeded: the same layouts every run
+  constexpr int kLayouts = 12, kTargetsPerLayout = 6;
+  for (Backend b : {Backend::kCpu, Backend::kGles}) {
+    RenderOptions o;
+    o.output = {320, 240};
+    o.backend = b;
+    auto r = AvatarRenderer::create(o);
+    if (!r) continue;  // no EGL: the GLES half is covered by gles_warper_test's skip
+    for (int l = 0; l < kLayouts; ++l) {
+      avatar::Avatar a = avatar::make_builtin_avatar("mask", 128).value();
+      for (int i = 0; i < 68; ++i) {
+        a.landmarks(i, 0) = rng.uniform(-20.f, 148.f);
+        a.landmarks(i, 1) = rng.uniform(-20.f, 148.f);
+      }
+      a.pupils[0].radius = rng.uniform(0.f, 40.f);
+      if (!(*r)->set_avatar(a).ok()) continue;
+      Out out({320, 240});
+      for (int t = 0; t < kTargetsPerLayout; ++t) {
+        RenderInput in = (*r)->neutral_input();
+        for (int i = 0; i < 68; ++i) {
+          in.target(i, 0) += rng.uniform(-60.f, 60.f);
+          in.target(i, 1) += rng.uniform(-60.f, 60.f);
+        }
+        in.pupil_rel = {cv::Point2f(rng.uniform(-3.f, 3.f), rng.uniform(-3.f, 3.f)),
+                        cv::Point2f(rng.uniform(-3.f, 3.f), rng.uniform(-3.f, 3.f))};
+        in.eye_openness = {rng.uniform(-1.f, 2.f), rng.uniform(-1.f, 2.f)};
+        in.mouth_openness = rng.uniform(-1.f, 2.f);
+        EXPECT_TRUE((*r)->render(in, nullptr, out.frame).ok());
+      }
+    }
+  }
+}
+
 TEST(AvatarRenderer, FollowsAnAvatarReassignedInPlace) {
   auto r = cpu_renderer({640, 480});
   avatar::Avatar a = avatar::make_builtin_avatar("mask", 256).value();
