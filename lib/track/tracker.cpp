@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 
 #include "track/pupils.hpp"
 
@@ -197,6 +198,7 @@ FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource s
   }
   s.confidence = 1.f / (1.f + std::exp(-margin / kConfidenceScale));
   if (reason != nullptr) {
+    if (std::strcmp(reason, "failure-check") != 0) s.confidence = 0.f;  // not scored
     s.ok = false;
     s.reason = reason;
     s.points = raw;

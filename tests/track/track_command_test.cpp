@@ -10,7 +10,17 @@
 
 namespace {
 
-std::string guisectl() { return (guise::test::build_dir() / "tools" / "guisectl").string(); }
+// The build tree: GUISE_BUILD_DIR when ctest passes it, else two levels above this test
+// binary (build/tests/guise_track_test).
+std::string guisectl() {
+  std::error_code ec;
+  auto p = guise::test::build_dir() / "tools" / "guisectl";
+  if (!std::filesystem::is_regular_file(p, ec)) {
+    p = std::filesystem::read_symlink("/proc/self/exe", ec).parent_path().parent_path() / "tools" /
+        "guisectl";
+  }
+  return p.string();
+}
 
 int run(const std::string& args, const std::filesystem::path& err) {
   const std::string cmd = guisectl() + " " + args + " 2>" + err.string() + " >/dev/null";

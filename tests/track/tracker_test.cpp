@@ -160,6 +160,33 @@ TEST(Tracker, GreyBoxOverFaceFailsThenRecovers) {
   EXPECT_GE(recovered_after, 1);
 }
 
+// The same occlusion with the fit forced onto it (seeded from where the face was), so
+// the failure checks, not NCC loss or the detector, must reject it.
+TEST(Tracker, FitForcedOntoGreyBoxIsRejected) {
+  const auto frames = test::carphone_gray();
+  const auto clean = run(frames);
+  Tracker& t = tracker();
+  int rejected = 0, by_svm = 0;
+  for (int i = 40; i < 40 + kOcclusionFrames; ++i) {
+    cv::Mat f = frames[i].clone();
+    const Eigen::RowVector2f lo = clean[i].points.colwise().minCoeff();
+    const Eigen::RowVector2f hi = clean[i].points.colwise().maxCoeff();
+    const Eigen::RowVector2f m = kOcclusionMargin * (hi - lo);
+    cv::rectangle(f, cv::Point(cvRound(lo.x() - m.x()), cvRound(lo.y() - m.y())),
+                  cv::Point(cvRound(hi.x() + m.x()), cvRound(hi.y() + m.y())), cv::Scalar(128),
+                  cv::FILLED);
+    t.reset();
+    const FaceState s = t.acquire(f, cv::Rect(box_from_shape(clean[i].points)), test::frame_time(i));
+    rejected += !s.ok;
+    by_svm += s.reason == "failure-check";
+    std::printf("  forced fit on grey box, frame %d: ok %d reason %s confidence %.2f\n", i, s.ok,
+                s.reason.c_str(), s.confidence);
+  }
+  std::printf("forced fits on the grey box: %d of %d rejected (%d by the SVM itself)\n", rejected,
+              kOcclusionFrames, by_svm);
+  EXPECT_GE(rejected, kOcclusionMinFail);
+}
+
 TEST(Tracker, MirroredClipNegatesYawAndRoll) {
   const auto frames = test::carphone_gray();
   std::vector<cv::Mat> mirrored;
