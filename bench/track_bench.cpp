@@ -7,6 +7,7 @@
 // Input: the carphone clip upscaled to 640x480, played forwards then backwards so the
 // steady state has no jump at the loop point.
 #include <cstdio>
+#include <algorithm>
 #include <cstdlib>
 #include <vector>
 
@@ -62,6 +63,7 @@ void BM_TrackStep(benchmark::State& state) {
   std::size_t i = 0;
   (void)t.process(f[0], 0);
   std::int64_t lost = 0, n = 0;
+  const std::int64_t passes0 = t.second_passes();
   for (auto _ : state) {
     i = (i + 1) % f.size();
     FaceState s = t.track(f[i], static_cast<std::int64_t>(++n) * 33'333'333);
@@ -74,6 +76,8 @@ void BM_TrackStep(benchmark::State& state) {
     }
   }
   state.counters["lost"] = static_cast<double>(lost);
+  state.counters["second_pass_rate"] =
+      static_cast<double>(t.second_passes() - passes0) / static_cast<double>(std::max<std::int64_t>(n, 1));
 }
 BENCHMARK(BM_TrackStep)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 

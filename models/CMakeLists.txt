@@ -6,3 +6,6 @@ target_link_libraries(build_shape_model PRIVATE guise_track)
 
 add_executable(train_failure_detector train_failure_detector.cpp)
 target_link_libraries(train_failure_detector PRIVATE guise_track opencv_videoio opencv_imgcodecs)
+
+# The tracker looks for them under ${GUISE_DATADIR}/models once installed.
+install(FILES shape_model.txt failure_svm.txt DESTINATION ${GUISE_DATADIR}/models)

@@ -11,7 +11,6 @@ namespace guise::track {
 
 namespace {
 constexpr float kMotionDecay = 0.7f;      // per frame, of the recent-motion estimate
-constexpr float kSecondPassShift = 0.04f;  // refit when the refined box moved this much (of side)
 constexpr float kConfidenceScale = 0.15f;  // SVM margin that moves confidence 0.5 -> 0.73
 
 float eye_distance(const Shape2D& s) { return (s.row(45) - s.row(36)).norm(); }
@@ -114,7 +113,10 @@ FaceState Tracker::track(const cv::Mat& gray, TimestampNs t) {
   const cv::Rect2f refined = box_from_shape(fit);
   const float moved = std::hypot(refined.x - box.x, refined.y - box.y) +
                       std::abs(refined.width - box.width);
-  if (moved > kSecondPassShift * box.width) fit = aligner_->fit(gray, refined);
+  if (moved > options_.second_pass_shift * box.width) {
+    fit = aligner_->fit(gray, refined);
+    ++second_passes_;
+  }
   return finish(gray, fit, TrackSource::kTracked, t, r.score);
 }
 

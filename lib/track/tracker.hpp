@@ -38,6 +38,9 @@ struct TrackerOptions {
   float min_eye_distance_px = 12.f;  ///< smaller faces are reported as too small
   float max_outside_fraction = 0.25f;  ///< landmarks outside the frame before "cut by border"
   float max_scale_jump = 1.25f;   ///< eye-distance ratio between frames before "scale-jump"
+  /// While tracking, refit when the box derived from the fit moved more than this
+  /// fraction of its side from the seed box (a second dlib pass, ~1.6-5 ms).
+  float second_pass_shift = 0.04f;
   float frame_interval_s = 1.f / 30.f;  ///< dt when timestamps are missing or not increasing
 };
 
@@ -72,6 +75,8 @@ class Tracker {
   std::optional<cv::Rect2f> last_box() const;
 
   Detector& detector() { return detector_; }
+  /// \brief Second dlib passes run by track() so far (for benchmarks and tuning).
+  std::int64_t second_passes() const { return second_passes_; }
   const ShapeModel& shape_model() const { return shape_model_; }
   const FailureModel& failure_model() const { return failure_model_; }
   const Aligner& aligner() const { return *aligner_; }
@@ -101,6 +106,7 @@ class Tracker {
   float motion_px_ = 0.f;  // recent per-frame motion, decaying maximum
   TimestampNs last_t_ = 0;
   bool have_t_ = false;
+  std::int64_t second_passes_ = 0;
   FailureFeature feature_;
   cv::Mat scratch_;
 };
