@@ -11,3 +11,6 @@ target_link_libraries(train_failure_detector PRIVATE guise_track opencv_videoio 
 # database is in the registries, so no trained model is committed (docs/transfer.md).
 add_executable(train_expression_synthesis train_expression_synthesis.cpp)
 target_link_libraries(train_expression_synthesis PRIVATE guise_transfer)
+
+# The tracker looks for them under ${GUISE_DATADIR}/models once installed.
+install(FILES shape_model.txt failure_svm.txt DESTINATION ${GUISE_DATADIR}/models)
