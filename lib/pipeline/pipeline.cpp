@@ -1,8 +1,13 @@
 #include "pipeline/pipeline.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
 
 #include "avatar/load.hpp"
+#include "render/gaze.hpp"
 
 namespace guise::pipeline {
 
@@ -10,13 +15,22 @@ namespace {
 // Frames alive at once: the output thread's last frame, the hand-over slot, the one being
 // rendered, and one for a sink that is still writing.
 constexpr std::size_t kOutputPoolSize = 4;
+// Eye openness relative to the user's neutral is clamped to this (wide-eyed surprise).
+constexpr float kMaxRelativeOpenness = 1.4f;
+
+template <typename M>
+M lerp(const M& a, const M& b, float t) {
+  return a + (b - a) * t;
+}
 }  // namespace
 
-Pipeline::Pipeline(const Settings& settings)
+Pipeline::Pipeline(const Settings& settings, track::Tracker tracker, transfer::Transfer transfer,
+                   std::unique_ptr<render::AvatarRenderer> renderer)
     : settings_(settings),
       pool_(settings.output.width, settings.output.height, CV_8UC3, kOutputPoolSize),
-      neutral_({settings.output.width, settings.output.height}, settings.framing,
-               settings.background) {}
+      tracker_(std::move(tracker)),
+      transfer_(std::move(transfer)),
+      renderer_(std::move(renderer)) {}
 
 Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   if (settings.output.width < 16 || settings.output.height < 16 || settings.output.width % 2 ||
@@ -25,7 +39,23 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
                       fmt::format("output size {}x{}: width and height must be even and >= 16",
                                   settings.output.width, settings.output.height));
   }
-  std::unique_ptr<Pipeline> p(new Pipeline(settings));
+  auto tracker = track::Tracker::create();
+  if (!tracker) return tracker.error();
+  transfer::TransferOptions topts;
+  topts.alpha = settings.alpha;
+  topts.translation_gain *= 1.f - std::clamp(settings.pose_damping, 0.f, 1.f);
+  auto transfer = transfer::Transfer::create({}, topts);
+  if (!transfer) return transfer.error();
+  render::RenderOptions ropts;
+  ropts.output = {settings.output.width, settings.output.height};
+  ropts.framing = settings.framing;
+  ropts.background = settings.background;
+  ropts.backend = settings.backend;
+  ropts.mouth = settings.mouth;
+  auto renderer = render::AvatarRenderer::create(ropts);
+  if (!renderer) return renderer.error();
+  std::unique_ptr<Pipeline> p(new Pipeline(settings, std::move(*tracker), std::move(*transfer),
+                                           std::move(*renderer)));
   if (auto r = p->use_avatar(settings.avatar); !r) return r.error();
   return p;
 }
@@ -37,42 +67,156 @@ Result<avatar::Avatar> Pipeline::load(std::string_view ref) const {
 Result<void> Pipeline::use_avatar(std::string_view ref) {
   auto loaded = load(ref);
   if (!loaded) return loaded.error();
-  use_avatar(std::move(*loaded));
+  return use_avatar(std::move(*loaded));
+}
+
+Result<void> Pipeline::use_avatar(avatar::Avatar avatar) {
+  auto next = std::make_unique<avatar::Avatar>(std::move(avatar));
+  // Both stages must accept the avatar before anything changes.
+  transfer::Transfer candidate = transfer_;
+  if (auto r = candidate.register_avatar(*next); !r) return r.error();
+  if (auto r = renderer_->set_avatar(*next); !r) return r.error();
+  transfer_ = std::move(candidate);
+  avatar_ = std::move(next);
+  const render::RenderInput neutral = renderer_->neutral_input();
+  if (face_.ok) {
+    input_.avatar = neutral.avatar;
+    drive_from_face(face_);
+  } else {
+    input_ = neutral;
+  }
   return {};
 }
 
-void Pipeline::use_avatar(avatar::Avatar avatar) {
-  avatar_ = std::move(avatar);
-  neutral_.set_avatar(avatar_);
+void Pipeline::recalibrate() {
+  capture_.reset();
+  neutral_captured_ = false;
+  user_neutral_.reset();
+  openness_samples_ = 0;
 }
 
-Result<RenderedFrame> Pipeline::acquire(std::uint64_t sequence, TimestampNs timestamp) {
+Result<void> Pipeline::set_mouth(std::string_view mode) {
+  auto m = render::parse_mouth_mode(mode);
+  if (!m) return make_error(Errc::kInvalidArgument, fmt::format("mouth '{}': use user or synthetic", mode));
+  // The renderer reads its options at creation; keep the setting for the next avatar too.
+  settings_.mouth = *m;
+  return {};
+}
+
+Result<void> Pipeline::set_transfer(float alpha, float pose_damping) {
+  if (!(alpha >= 0.f && alpha <= 1.f) || !(pose_damping >= 0.f && pose_damping <= 1.f)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("alpha {} and pose damping {} must be within 0..1", alpha, pose_damping));
+  }
+  transfer::TransferOptions o;
+  o.alpha = alpha;
+  o.translation_gain *= 1.f - pose_damping;
+  auto t = transfer::Transfer::create({}, o);
+  if (!t) return t.error();
+  if (auto r = t->register_avatar(*avatar_); !r) return r.error();
+  if (user_neutral_) {
+    if (auto r = t->register_user(*user_neutral_); !r) return r.error();
+  }
+  transfer_ = std::move(*t);
+  settings_.alpha = alpha;
+  settings_.pose_damping = pose_damping;
+  return {};
+}
+
+void Pipeline::acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t) {
+  face_ = tracker_.acquire(gray, box, t);
+}
+
+Result<RenderedFrame> Pipeline::acquire_frame(TimestampNs timestamp) {
   auto buffer = pool_.acquire();
   if (!buffer) {
     return make_error(Errc::kBusy, "every output frame is in use; the frame is dropped");
   }
-  return RenderedFrame(std::move(*buffer), sequence, timestamp);
+  return RenderedFrame(std::move(*buffer), sequence_++, timestamp);
+}
+
+void Pipeline::drive_from_face(const track::FaceState& face) {
+  // Shape transfer (eq. 12 + head pose) gives avatar-image pixels; frame them.
+  input_.target = renderer_->to_output(transfer_.apply(face));
+  for (int e = 0; e < 2; ++e) {
+    const auto& eye = face.eyes[e];
+    if (eye.pupil_ok) {
+      input_.pupil_rel[e] = render::pupil_relative(
+          face.points, e, cv::Point2f(eye.pupil_px.x(), eye.pupil_px.y()));
+    }
+    input_.eye_openness[e] =
+        std::clamp(eye.openness / std::max(neutral_openness_[e], 1e-3f), 0.f, kMaxRelativeOpenness);
+  }
+  input_.mouth_openness = render::mouth_openness_of(face.points);
+}
+
+void Pipeline::ease_to_neutral() {
+  const render::RenderInput n = renderer_->neutral_input();
+  const float k = settings_.ease_to_neutral;
+  input_.target = lerp(input_.target, n.target, k);
+  for (int e = 0; e < 2; ++e) {
+    input_.pupil_rel[e] = input_.pupil_rel[e] + (n.pupil_rel[e] - input_.pupil_rel[e]) * k;
+    input_.eye_openness[e] += (n.eye_openness[e] - input_.eye_openness[e]) * k;
+  }
+  input_.mouth_openness += (n.mouth_openness - input_.mouth_openness) * k;
+}
+
+Result<RenderedFrame> Pipeline::render(const render::OralCavityInput* oral, TimestampNs t) {
+  auto out = acquire_frame(t);
+  if (!out) return out;
+  if (auto r = renderer_->render(input_, oral, *out); !r) return r.error();
+  return out;
 }
 
 Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
-  // Tracking, transfer and the warping renderer plug in here (issues 3-5). Until then the
-  // avatar holds its neutral pose; the camera frame only paces and stamps the output.
-  auto out = acquire(sequence_++, camera.timestamp());
-  if (!out) return out;
-  neutral_.render(*out);
-  return out;
-}
+  // The tracker's copy: gray, at most tracking_width wide (allocation-free once sized).
+  const cv::Mat& bgr = camera.pixels();
+  tracking_scale_ = std::min(1.f, static_cast<float>(settings_.tracking_width) /
+                                      static_cast<float>(std::max(1, bgr.cols)));
+  if (tracking_scale_ < 1.f) {
+    cv::cvtColor(bgr, gray_full_, cv::COLOR_BGR2GRAY);
+    cv::resize(gray_full_, gray_, cv::Size(), tracking_scale_, tracking_scale_, cv::INTER_AREA);
+  } else {
+    cv::cvtColor(bgr, gray_, cv::COLOR_BGR2GRAY);
+  }
+  gray_time_ = camera.timestamp();
+  face_ = deferred_detection_ ? tracker_.track(gray_, gray_time_) : tracker_.process(gray_, gray_time_);
 
-Result<RenderedFrame> Pipeline::rerender() {
-  // The avatar holds its neutral pose until tracking drives it (see process()).
-  return neutral();
+  if (!face_.ok) {
+    ease_to_neutral();
+    return render(nullptr, camera.timestamp());
+  }
+  // The user's neutral: the first confident face at once (so the avatar moves from the
+  // first face on), then the calmest frames of the first seconds (NeutralCapture).
+  if (!user_neutral_) {
+    user_neutral_ = transfer::neutral_from(face_);
+    (void)transfer_.register_user(*user_neutral_);
+  }
+  if (!neutral_captured_) {
+    if (face_.mouth_openness < 0.2f) {
+      ++openness_samples_;
+      for (int e = 0; e < 2; ++e) {
+        neutral_openness_[e] += (face_.eyes[e].openness - neutral_openness_[e]) / openness_samples_;
+      }
+    }
+    if (capture_.add(face_)) {
+      if (auto n = capture_.result(); n && transfer_.register_user(*n)) {
+        user_neutral_ = *n;
+        neutral_captured_ = true;
+      }
+    }
+  }
+  drive_from_face(face_);
+  user_points_ = face_.points / tracking_scale_;
+  render::OralCavityInput oral{&camera, user_points_, face_.confidence};
+  return render(settings_.mouth == render::MouthMode::kUser ? &oral : nullptr, camera.timestamp());
 }
 
 Result<RenderedFrame> Pipeline::neutral() {
-  auto out = acquire(sequence_++, monotonic_now_ns());
-  if (!out) return out;
-  neutral_.render(*out);
-  return out;
+  input_ = renderer_->neutral_input();
+  return render(nullptr, monotonic_now_ns());
 }
+
+Result<RenderedFrame> Pipeline::rerender() { return render(nullptr, monotonic_now_ns()); }
 
 }  // namespace guise::pipeline

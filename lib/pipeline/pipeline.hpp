@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -11,8 +12,11 @@
 #include "core/frame.hpp"
 #include "core/result.hpp"
 #include "io/sink.hpp"
+#include "render/avatar_renderer.hpp"
 #include "render/framing.hpp"
-#include "render/neutral_renderer.hpp"
+#include "track/face_state.hpp"
+#include "track/tracker.hpp"
+#include "transfer/transfer.hpp"
 
 namespace guise::pipeline {
 
@@ -23,46 +27,102 @@ struct Settings {
   cv::Scalar background{0, 0, 0};
   std::string avatar = "mask";
   std::filesystem::path avatar_dir;
+  render::Backend backend = render::Backend::kAuto;
+  render::MouthMode mouth = render::MouthMode::kUser;
+  float alpha = 0.001f;          ///< eq. 9
+  float pose_damping = 0.f;      ///< 0 follows the head's translation, 1 pins the avatar
+  /// The tracker works on a copy of the camera frame at most this wide (DESIGN.md: ~640).
+  int tracking_width = 640;
+  /// Per-frame fraction of the way back to the neutral pose once the face is lost
+  /// (0.2: about 90% after 10 frames, a third of a second at 30 fps).
+  float ease_to_neutral = 0.2f;
 };
 
-/// \brief One frame, end to end, synchronously: camera frame -> face state -> avatar
-/// shape -> rendered frame. Used live by guised (from its processing thread) and offline by
-/// `guisectl replay`, so both produce the same frames.
+/// \brief One frame, end to end, synchronously: camera frame -> tracker (face state) ->
+/// transfer (avatar shape) -> renderer (rendered frame). Used live by guised (from its
+/// processing thread) and offline by `guisectl replay`, so both produce the same frames.
+///
+/// Face detection: offline (the default) it runs inline when the tracker has no face. The
+/// daemon sets deferred detection: then process() only tracks, needs_detection() says
+/// when a detector should look at tracking_image() (on another thread), and acquire()
+/// hands its box back.
 ///
 /// Output frames come from a pool owned here; the pipeline must outlive them. Not
-/// thread-safe: one thread calls process() / neutral() / use_avatar().
+/// thread-safe: one thread calls process() / neutral() / use_avatar() / acquire().
 class Pipeline {
  public:
   static Result<std::unique_ptr<Pipeline>> create(const Settings& settings);
 
-  /// \brief Renders the avatar driven by \p camera. Camera pixels never reach the
-  /// result except through the oral-cavity compositor.
+  /// \brief Renders the avatar driven by \p camera. Camera pixels reach the result only
+  /// through the oral-cavity compositor, gated by the tracker's confidence.
   Result<RenderedFrame> process(const CameraFrame& camera);
-  /// \brief The avatar in its neutral pose (no face yet, face lost, camera stalled).
+  /// \brief The avatar in its neutral pose (no face yet, camera stalled, paused); resets
+  /// the eased pose so the next face starts from neutral.
   Result<RenderedFrame> neutral();
-  /// \brief The last rendered state again, with the current avatar (after a switch, so the
-  /// new avatar shows at the next output tick rather than after the next camera frame).
+  /// \brief The last pose again with the current avatar (after a switch, so the new avatar
+  /// shows at the next output tick rather than after the next camera frame).
   Result<RenderedFrame> rerender();
+
   /// \brief Switches avatar; on error the current avatar stays in use.
   Result<void> use_avatar(std::string_view ref);
-  /// \brief Switches to an avatar loaded elsewhere (the daemon loads it off the frame path).
-  void use_avatar(avatar::Avatar avatar);
+  /// \brief Switches to an avatar loaded elsewhere. On error the current avatar stays.
+  Result<void> use_avatar(avatar::Avatar avatar);
   /// \brief Loads an avatar reference the way use_avatar() would, without switching.
+  /// Reads only settings fixed at creation: callable from another thread.
   Result<avatar::Avatar> load(std::string_view ref) const;
-  const std::string& avatar_name() const { return avatar_.name; }
+  /// \brief Forgets the user's neutral face; it is captured again from the next calm
+  /// frames (`guisectl calibrate`).
+  void recalibrate();
+
+  void set_deferred_detection(bool deferred) { deferred_detection_ = deferred; }
+  bool needs_detection() const { return tracker_.needs_detection(); }
+  /// \brief The gray image the tracker last saw (what a detector should search).
+  const cv::Mat& tracking_image() const { return gray_; }
+  TimestampNs tracking_time() const { return gray_time_; }
+  /// \brief Starts tracking from a detector box found in \p gray (tracking-image pixels).
+  void acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t);
+
+  const std::string& avatar_name() const { return avatar_->name; }
   const Settings& settings() const { return settings_; }
+  const track::FaceState& face() const { return face_; }
+  bool user_registered() const { return transfer_.has_user() && neutral_captured_; }
+  std::string renderer_description() const { return renderer_->backend_description(); }
   /// \brief The sequence number the next rendered frame will carry.
   std::uint64_t next_sequence() const { return sequence_; }
+  /// \brief Live settings (the daemon's `set`): mouth mode, alpha, pose damping.
+  Result<void> set_mouth(std::string_view mode);
+  /// \brief Re-solves the transfer with new eq. 9 alpha and pose damping (a few ms).
+  Result<void> set_transfer(float alpha, float pose_damping);
 
  private:
-  explicit Pipeline(const Settings& settings);
-  Result<RenderedFrame> acquire(std::uint64_t sequence, TimestampNs timestamp);
-
+  Pipeline(const Settings& settings, track::Tracker tracker, transfer::Transfer transfer,
+           std::unique_ptr<render::AvatarRenderer> renderer);
+  Result<RenderedFrame> acquire_frame(TimestampNs timestamp);
+  Result<RenderedFrame> render(const render::OralCavityInput* oral, TimestampNs t);
+  void drive_from_face(const track::FaceState& face);
+  void ease_to_neutral();
 
   Settings settings_;
   BufferPool pool_;
-  avatar::Avatar avatar_;
-  render::NeutralRenderer neutral_;
+  track::Tracker tracker_;
+  transfer::Transfer transfer_;
+  transfer::NeutralCapture capture_;
+  std::unique_ptr<render::AvatarRenderer> renderer_;
+  // The renderer keeps a pointer to the avatar: it lives on the heap so a switch can
+  // prepare the new one before the old one goes.
+  std::unique_ptr<avatar::Avatar> avatar_;
+  bool deferred_detection_ = false;
+  bool neutral_captured_ = false;
+  std::optional<transfer::UserNeutral> user_neutral_;
+  std::array<float, 2> neutral_openness_{0.3f, 0.3f};
+  int openness_samples_ = 0;
+
+  cv::Mat gray_, gray_full_;
+  TimestampNs gray_time_ = 0;
+  float tracking_scale_ = 1.f;  ///< tracking-image pixels per camera pixel
+  track::FaceState face_;
+  render::RenderInput input_;   ///< the pose shown; eased to neutral when the face is lost
+  avatar::Landmarks user_points_;  ///< camera coordinates, for the oral cavity
   std::uint64_t sequence_ = 0;  ///< every rendered frame gets the next number
 };
 
