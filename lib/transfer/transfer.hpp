@@ -128,7 +128,8 @@ struct NeutralCaptureOptions {
 /// \brief Captures the user's neutral face from the calmest frames of the first seconds:
 /// frames whose pose-normalised shape is closest to the per-coordinate median of the
 /// window, averaged. Feed it every FaceState; ready() once the window has passed with
-/// enough good frames. Allocation-free after construction. Not thread-safe.
+/// enough good frames. add() is allocation-free (buffers are preallocated); result()
+/// allocates its scratch once. Not thread-safe.
 class NeutralCapture {
  public:
   explicit NeutralCapture(NeutralCaptureOptions options = {});
