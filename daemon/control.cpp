@@ -6,6 +6,9 @@
 #include <fmt/format.h>
 
 #include "avatar/avatar.hpp"
+#include "avatar/import.hpp"
+#include "avatar/package.hpp"
+#include "track/aligner.hpp"
 
 namespace guise::daemon {
 
@@ -88,14 +91,28 @@ ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
       return nlohmann::json{{"removed", a[0]}};
     }
     if (r.cmd == "avatar.import") {
-      return make_error(Errc::kUnsupported,
-                        "avatar import needs automatic face annotation, which this version does "
-                        "not have yet; use a built-in avatar (guisectl avatar list)");
+      // Runs on the control thread: the frame path is not disturbed while the photo is
+      // annotated (seconds for a large photo), and a failure changes nothing on disk.
+      const fs::path image(a[0]);
+      avatar::ImportOptions opts;
+      opts.name = a.size() > 1 ? a[1] : image.stem().string();
+      if (!is_safe_avatar_name(opts.name)) return unsafe_name(opts.name);
+      if (is_builtin(opts.name)) {
+        return make_error(Errc::kInvalidArgument,
+                          fmt::format("'{}' is a built-in avatar's name; choose another with --name", opts.name));
+      }
+      auto aligner = track::Aligner::load();
+      if (!aligner) return aligner.error();
+      auto imported = avatar::import_avatar(image, opts, **aligner);
+      if (!imported) return imported.error();
+      auto saved = avatar::save_package(*imported, avatar_dir, opts.name);
+      if (!saved) return saved.error();
+      return nlohmann::json{{"imported", opts.name}, {"package", saved->string()}};
     }
     if (r.cmd == "calibrate") {
-      return make_error(Errc::kUnsupported,
-                        "calibration needs the expression transfer stage, which this version does "
-                        "not have yet");
+      engine.recalibrate();
+      return nlohmann::json{{"calibrating", true},
+                            {"hint", "look at the camera with a relaxed, neutral face for 3 seconds"}};
     }
     if (r.cmd == "get") {
       auto v = engine.get_setting(a[0]);

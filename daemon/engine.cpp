@@ -15,6 +15,7 @@
 
 #include "avatar/load.hpp"
 #include "io/open.hpp"
+#include "track/detector.hpp"
 
 namespace guise::daemon {
 
@@ -66,10 +67,17 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.avatar = c.avatar.name;
   settings.avatar_dir = c.avatar.directory.empty() ? avatar::default_avatar_dir()
                                                    : std::filesystem::path(c.avatar.directory);
+  settings.backend = render::parse_backend(c.render.backend).value_or(render::Backend::kAuto);
+  settings.mouth = render::parse_mouth_mode(c.render.mouth).value_or(render::MouthMode::kUser);
+  settings.alpha = static_cast<float>(c.transfer.alpha);
+  settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
   auto pipeline = pipeline::Pipeline::create(settings);
   if (!pipeline) return pipeline.error();
   e->pipeline_ = std::move(*pipeline);
   e->avatar_name_ = e->pipeline_->avatar_name();
+  e->renderer_ = e->pipeline_->renderer_description();
+  e->pipeline_->set_deferred_detection(true);
+  spdlog::info("renderer: {}", e->renderer_);
 
   io::CaptureRequest request{c.camera.width, c.camera.height, c.camera.fps,
                              capture_format(c.camera.format)};
@@ -99,13 +107,15 @@ void Engine::start() {
   capture_ = std::thread([this] { capture_loop(); });
   process_ = std::thread([this] { process_loop(); });
   output_ = std::thread([this] { output_loop(); });
+  detect_ = std::thread([this] { detect_loop(); });
 }
 
 void Engine::join() {
   stop_.store(true);
   if (source_) source_->interrupt();
   camera_slot_.wake();
-  for (auto* t : {&capture_, &process_, &output_}) {
+  detect_jobs_.wake();
+  for (auto* t : {&capture_, &process_, &output_, &detect_}) {
     if (t->joinable()) t->join();
   }
 }
@@ -203,6 +213,29 @@ void Engine::process_loop() {
         if (auto f = pipeline_->rerender()) output_slot_.put(std::move(*f));
       }
     }
+    if (recalibrate_.exchange(false)) {
+      pipeline_->recalibrate();
+      spdlog::info("calibrate: capturing the neutral face from the next calm frames");
+    }
+    if (settings_dirty_.exchange(false)) {
+      config::Config c;
+      {
+        std::lock_guard lock(pending_mutex_);
+        c = options_.config;
+      }
+      (void)pipeline_->set_mouth(c.render.mouth);
+      if (auto r = pipeline_->set_transfer(static_cast<float>(c.transfer.alpha),
+                                           static_cast<float>(c.transfer.pose_damping)); !r) {
+        spdlog::error("settings: {}", r.error().message);
+      }
+    }
+    // A face found by the detection thread restarts tracking from its box.
+    if (auto found = detect_results_.take(std::chrono::milliseconds(0))) {
+      if (!found->boxes.empty() && pipeline_->needs_detection()) {
+        pipeline_->acquire(found->boxes.front(), detect_image_, found->t);
+      }
+      detect_in_flight_.store(false);
+    }
     processing_camera_.store(true);
     auto camera = camera_slot_.take(kProcessTimeout);
     if (camera && camera_ok_.load() && !paused_.load()) {
@@ -210,10 +243,19 @@ void Engine::process_loop() {
       last_latency_ns_.store(monotonic_now_ns() - camera->timestamp());
       camera.reset();
       processing_camera_.store(false);
+      const auto& face = pipeline_->face();
+      note_tracking(face.ok, face.reason);
+      if (pipeline_->needs_detection() && !detect_in_flight_.load()) {
+        pipeline_->tracking_image().copyTo(detect_image_);  // reuses the buffer
+        detect_in_flight_.store(true);
+        detect_jobs_.put({pipeline_->tracking_time()});
+      }
       if (out) {
         counters_.frames_processed.fetch_add(1);
         output_slot_.put(std::move(*out));
         showing_neutral = false;
+      } else {
+        spdlog::debug("render: {}", out.error().message);
       }
       continue;
     }
@@ -225,6 +267,31 @@ void Engine::process_loop() {
         showing_neutral = true;
       }
     }
+  }
+}
+
+void Engine::detect_loop() {
+  track::Detector detector;  // one per thread: dlib's detector is not thread-safe
+  while (!stop_.load()) {
+    auto job = detect_jobs_.take(std::chrono::milliseconds(200));
+    if (!job) continue;
+    DetectResult result{detector.detect(detect_image_), job->t};
+    detect_results_.put(std::move(result));
+  }
+}
+
+void Engine::note_tracking(bool ok, const std::string& reason) {
+  if (tracking_ok_.exchange(ok) == ok) return;
+  {
+    std::lock_guard lock(pending_mutex_);
+    tracking_reason_ = ok ? "" : reason;
+  }
+  if (ok) {
+    spdlog::info("tracking: face found");
+    emit("tracking-regained", nlohmann::json::object());
+  } else {
+    spdlog::info("tracking: lost ({}); the avatar eases to its neutral pose", reason);
+    emit("tracking-lost", {{"reason", reason}});
   }
 }
 
@@ -373,18 +440,12 @@ struct LiveKey {
 const LiveKey kLiveKeys[] = {
     {"alpha", [](const config::Config& c) { return fmt::format("{}", c.transfer.alpha); },
      [](config::Config& c, double v, const std::string&) { c.transfer.alpha = v; }, true},
-    {"background", [](const config::Config& c) { return c.render.background; },
-     [](config::Config& c, double, const std::string& t) { c.render.background = t; }, false},
     {"log_level", [](const config::Config& c) { return c.daemon.log_level; },
      [](config::Config& c, double, const std::string& t) { c.daemon.log_level = t; }, false},
     {"mouth", [](const config::Config& c) { return c.render.mouth; },
      [](config::Config& c, double, const std::string& t) { c.render.mouth = t; }, false},
     {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); },
      [](config::Config& c, double v, const std::string&) { c.transfer.pose_damping = v; }, true},
-    {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); },
-     [](config::Config& c, double v, const std::string&) { c.tracking.smoothing = v; }, true},
-    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); },
-     [](config::Config& c, double v, const std::string&) { c.render.texture_weight = v; }, true},
 };
 const LiveKey* find_live_key(const std::string& key) {
   for (const auto& k : kLiveKeys) {
@@ -433,6 +494,7 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
   if (auto v = config::validate(candidate); !v) return v.error();
   options_.config = std::move(candidate);
   if (key == "log_level") spdlog::set_level(spdlog::level::from_str(value));
+  settings_dirty_.store(true);
   spdlog::info("set {} = {}", key, value);
   return {};
 }
@@ -443,12 +505,13 @@ nlohmann::json Engine::status_json() const {
   j["camera"] = camera_ok_.load() ? "ok" : "waiting";
   j["source"] = options_.source;
   j["sinks"] = options_.sinks;
-  j["renderer"] = "cpu-neutral";
-  j["tracking"] = "unavailable";
+  j["renderer"] = renderer_;
+  j["tracking"] = tracking_ok_.load() ? "ok" : "no face";
   j["last_switch_ms"] = last_switch_ms_.load();
   {
     std::lock_guard lock(pending_mutex_);
     j["avatar"] = avatar_name_;
+    if (!tracking_ok_.load()) j["tracking_reason"] = tracking_reason_;
   }
   return j;
 }

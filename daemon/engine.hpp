@@ -86,6 +86,8 @@ class Engine {
   nlohmann::json status_json() const;
   /// \brief Opens or closes the preview window sink (any thread).
   Result<void> set_preview(bool on);
+  /// \brief Captures the user's neutral face again from the next calm frames.
+  void recalibrate() { recalibrate_.store(true); }
 
   const Counters& counters() const { return counters_; }
   std::string status_line() const;
@@ -97,6 +99,8 @@ class Engine {
   void process_loop();
   void output_loop();
   void set_camera_ok(bool ok, const std::string& why);
+  void detect_loop();
+  void note_tracking(bool ok, const std::string& reason);
 
   Options options_;
   std::unique_ptr<pipeline::Pipeline> pipeline_;
@@ -130,7 +134,27 @@ class Engine {
   std::atomic<std::uint64_t> switch_sequence_{0};
   std::atomic<double> last_switch_ms_{0};
   std::string avatar_name_;               ///< for status, guarded by pending_mutex_
-  std::thread capture_, process_, output_;
+  std::atomic<bool> recalibrate_{false};
+  std::atomic<bool> settings_dirty_{false};
+  std::atomic<bool> tracking_ok_{false};
+  std::string tracking_reason_ = "no face yet";  ///< guarded by pending_mutex_
+  std::string renderer_;                        ///< set at creation
+
+  // Face detection off the frame path: one job at a time, its image copied into a buffer
+  // that only the detection thread reads while the job is in flight.
+  struct DetectJob {
+    TimestampNs t = 0;
+  };
+  struct DetectResult {
+    std::vector<cv::Rect> boxes;
+    TimestampNs t = 0;
+  };
+  cv::Mat detect_image_;
+  std::atomic<bool> detect_in_flight_{false};
+  LatestSlot<DetectJob> detect_jobs_;
+  LatestSlot<DetectResult> detect_results_;
+
+  std::thread capture_, process_, output_, detect_;
 };
 
 }  // namespace guise::daemon

@@ -3,9 +3,10 @@ include(GoogleTest)
 
 # guise_tests(STAGE libs...): one test binary per folder of tests/, from its *_test.cpp.
 # Tests find the source tree, the build tree and the data cache through the environment.
-set(GUISE_TEST_ENV
-    GUISE_SOURCE_DIR=${PROJECT_SOURCE_DIR}
-    GUISE_BUILD_DIR=${PROJECT_BINARY_DIR})
+# (Escaped semicolons: gtest_discover_tests would otherwise split the list and drop all
+# but the first variable.)
+set(GUISE_TEST_ENV "GUISE_SOURCE_DIR=${PROJECT_SOURCE_DIR}\\;GUISE_BUILD_DIR=${PROJECT_BINARY_DIR}")
+set(GUISE_TEST_ENV_PLAIN GUISE_SOURCE_DIR=${PROJECT_SOURCE_DIR} GUISE_BUILD_DIR=${PROJECT_BINARY_DIR})
 function(guise_tests stage)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cpp)
   if(NOT sources)
@@ -36,10 +37,10 @@ file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.sh)
 foreach(t ${cli_tests})
   get_filename_component(name ${t} NAME_WE)
   add_test(NAME cli.${name} COMMAND bash ${t})
-  set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
+  set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" SKIP_RETURN_CODE 77
                        TIMEOUT 300)
 endforeach()
 
 # The protocol fuzzer (clang, libFuzzer, ASan+UBSan), bounded iterations.
 add_test(NAME fuzz.protocol COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_protocol_fuzz.sh)
-set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" TIMEOUT 600)
+set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 600)

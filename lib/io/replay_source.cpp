@@ -151,7 +151,12 @@ class ReplaySource final : public Source {
                                     "recording; re-encode it at one size", path_, pool_.width(),
                                     pool_.height(), pending_.cols, pending_.rows));
     }
-    CameraFrame frame(std::move(*buffer), delivered_++, monotonic_now_ns());
+    // Real time: stamped when delivered, like a camera. Otherwise the recording's own
+    // time, so offline runs (guisectl replay) are deterministic.
+    const TimestampNs stamp = options_.realtime
+                                  ? monotonic_now_ns()
+                                  : static_cast<TimestampNs>(static_cast<double>(delivered_) * 1e9 / fps_);
+    CameraFrame frame(std::move(*buffer), delivered_++, stamp);
     pending_.copyTo(frame.mutable_pixels(CaptureAccess::key()));
     has_pending_ = false;  // the decoder refills pending_ in place: no allocation per frame
     return frame;

@@ -64,12 +64,16 @@ Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path
                                                std::string version, ServerLimits limits) {
   auto addr = make_address(path);
   if (!addr) return addr.error();
+  // The folder we create is private (0700). An existing folder keeps its permissions:
+  // a --socket in /tmp must not make /tmp private; the socket itself is always 0600.
   const auto dir = path.parent_path();
   std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec || ::chmod(dir.c_str(), 0700) != 0) {
-    return make_error(Errc::kIo, fmt::format("{}: cannot create the socket directory: {}",
-                                             dir.string(), ec ? ec.message() : std::strerror(errno)));
+  if (!std::filesystem::exists(dir, ec)) {
+    std::filesystem::create_directories(dir, ec);
+    if (ec || ::chmod(dir.c_str(), 0700) != 0) {
+      return make_error(Errc::kIo, fmt::format("{}: cannot create the socket directory: {}",
+                                               dir.string(), ec ? ec.message() : std::strerror(errno)));
+    }
   }
   io::UniqueFd fd(::socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
   if (!fd) return make_error(Errc::kIo, fmt::format("socket(): {}", std::strerror(errno)));

@@ -159,6 +159,16 @@ TEST(ServerStale, AStaleSocketFileIsReplaced) {
   ASSERT_TRUE(s.ok()) << s.error().message;
 }
 
+TEST(ServerFolder, AnExistingFolderKeepsItsPermissions) {
+  const auto dir = test::temp_dir("shared");
+  ASSERT_EQ(::chmod(dir.c_str(), 01777), 0);
+  auto s = Server::create(dir / "control.sock", [](const Request&) { return nlohmann::json{}; }, "test");
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  struct stat st {};
+  ASSERT_EQ(::stat(dir.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 07777, 01777u) << "a socket in /tmp must not make /tmp private";
+}
+
 TEST(ServerStale, ARegularFileInTheWayIsNotDeleted) {
   const auto path = test::temp_dir("file") / "control.sock";
   { std::ofstream(path) << "precious"; }
