@@ -139,6 +139,7 @@ void Engine::capture_loop() {
   TimestampNs last_frame = monotonic_now_ns();
   bool lost = false;
   TimestampNs next_reopen = 0;
+  std::string last_reopen_error;
   while (!stop_.load()) {
     if (lost) {
       const TimestampNs now = monotonic_now_ns();
@@ -147,14 +148,19 @@ void Engine::capture_loop() {
         continue;
       }
       // Nobody may hold a frame of the old device while it is reopened (its pool may go).
-      camera_slot_.clear();
-      while (processing_camera_.load() && !stop_.load()) std::this_thread::yield();
+      camera_slot_.clear_and_wait_idle([this] { return stop_.load(); });
       if (auto r = source_->reopen(); r) {
         lost = false;
+        last_reopen_error.clear();
         last_frame = monotonic_now_ns();
         spdlog::info("camera: reopened {}", source_->info().description);
       } else {
-        spdlog::debug("camera: reopen failed: {}", r.error().message);
+        // Said once per distinct reason, so the log shows why the camera stays away.
+        if (r.error().message != last_reopen_error) {
+          spdlog::warn("camera: reopen failed: {}; retrying every {:.1f} s", r.error().message,
+                       options_.config.camera.reopen_interval);
+          last_reopen_error = r.error().message;
+        }
         next_reopen = monotonic_now_ns() + reopen_ns;
       }
       continue;
@@ -236,13 +242,12 @@ void Engine::process_loop() {
       }
       detect_in_flight_.store(false);
     }
-    processing_camera_.store(true);
     auto camera = camera_slot_.take(kProcessTimeout);
     if (camera && camera_ok_.load() && !paused_.load()) {
       auto out = pipeline_->process(*camera);
       last_latency_ns_.store(monotonic_now_ns() - camera->timestamp());
       camera.reset();
-      processing_camera_.store(false);
+      camera_slot_.done();
       const auto& face = pipeline_->face();
       note_tracking(face.ok, face.reason);
       if (pipeline_->needs_detection() && !detect_in_flight_.load()) {
@@ -259,8 +264,10 @@ void Engine::process_loop() {
       }
       continue;
     }
-    camera.reset();
-    processing_camera_.store(false);
+    if (camera) {
+      camera.reset();
+      camera_slot_.done();
+    }
     if ((!camera_ok_.load() || paused_.load()) && !showing_neutral) {
       if (auto n = pipeline_->neutral()) {
         output_slot_.put(std::move(*n));

@@ -118,7 +118,6 @@ class Engine {
   std::atomic<bool> finished_{false};
   std::atomic<bool> ready_{false};
   std::atomic<bool> camera_ok_{false};
-  std::atomic<bool> processing_camera_{false};
   TimestampNs started_ns_ = 0;
   std::atomic<TimestampNs> first_out_ns_{0};
   std::atomic<TimestampNs> last_out_ns_{0};
