@@ -1,0 +1,257 @@
+# Helpers of tests/e2e/vm/guest-test (sourced; runs in the guest). bin/vmtool is the test's
+# own small V4L2 producer/consumer and frame statistics (vmtool.cpp). Frames are compared
+# at 64x48 grey: ref.small (staged by the host) is the sample clip at that size, i.e.
+# what the camera shows. Per consumer NAME, results/NAME.times holds one line per frame
+# ("unix_time bytes"), NAME.small / NAME.crop the frames squeezed / centre-cropped.
+
+passed=0
+failed=0
+SMALL_W=64 SMALL_H=48
+now() { date +%s.%N; }
+elapsed() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }'; }
+T0=$(now)
+section() { echo; echo "== $* (at $(elapsed "$T0") s)"; }
+note() { echo "   $*"; }
+
+# check DESCRIPTION COMMAND...: one PASS:/FAIL: line; the command's output goes to checks.log
+check() {
+  local what=$1
+  shift
+  if { echo "-- $what: $*"; "$@"; } >>"$R/checks.log" 2>&1; then
+    echo "PASS: $what"
+    passed=$((passed + 1))
+  else
+    echo "FAIL: $what"
+    failed=$((failed + 1))
+  fi
+}
+summary() {
+  echo
+  echo "guest: $passed passed, $failed failed ($(elapsed "$T0") s)"
+  [ "$failed" = 0 ]
+  exit
+}
+
+kv() { awk -v k="$1" '{ for (i = 1; i <= NF; i++) { split($i, a, "="); if (a[1] == k) v = a[2] } } END { print v }' "$2"; }
+num_ge() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a != "" && a + 0 >= b + 0) }'; }
+num_lt() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a != "" && a + 0 < b + 0) }'; }
+max_of() { awk -v a="$1" -v b="$2" 'BEGIN { print (a + 0 > b + 0) ? a : b }'; }
+grep_fmt() {  # FILE W H FOURCC: v4l2-ctl's format listing shows that size and format
+  grep -Eq "Width/Height *: $2/$3" "$1" && grep -Eq "Pixel Format *: '$4'" "$1"
+}
+wait_capture() { bin/vmtool caps "$1" "$2" >/dev/null; }  # DEV TIMEOUT_S
+
+# --- the camera: vmtool writes the clip's frames (made on the host), looped -----------
+CAM_PID=
+start_camera() {  # yuyv|mjpeg W H
+  if [ "$1" = mjpeg ]; then
+    ( exec bin/vmtool camera $CAM mjpeg "$2" "$3" $CAM_FPS /tmp/cam-mjpeg/*.jpg ) 2>>"$R/camera.log" &
+  else
+    ( exec bin/vmtool camera $CAM yuyv "$2" "$3" $CAM_FPS "/tmp/cam-$2x$3.yuyv" ) 2>>"$R/camera.log" &
+  fi
+  CAM_PID=$!
+  note "camera producer: $1 $2x$3 at $CAM_FPS fps (pid $CAM_PID)"
+}
+switch_camera() {  # W H TIMEOUT_S: a new producer at another size, retried until it can
+  # set its format: v4l2loopback keeps the format while anyone (the daemon) holds the
+  # device open, so this succeeds only once the daemon lets go of the stalled camera
+  local end=$(($(date +%s) + $3))
+  CAM_SWITCHED=0
+  while [ "$(date +%s)" -lt $end ]; do
+    start_camera yuyv "$1" "$2"
+    sleep 1
+    if kill -0 "$CAM_PID" 2>/dev/null; then CAM_SWITCHED=1; return 0; fi
+    wait "$CAM_PID" 2>/dev/null
+  done
+  CAM_PID=
+  return 1
+}
+stop_camera() {
+  [ -n "$CAM_PID" ] || return 0
+  kill "$CAM_PID" 2>/dev/null
+  wait "$CAM_PID" 2>/dev/null
+  CAM_PID=
+}
+
+# --- the daemon -------------------------------------------------------------------------
+DAEMON_PID=
+DAEMON_RUNS=0
+if [ -x bin/guised ]; then
+  DAEMON_DESC="guised --config guise-vm.toml --source v4l2:$CAM --sink v4l2:$OUT --avatar $AVATAR"
+else
+  # STAND-IN until daemon/guised is built: an ffmpeg pattern that ignores the camera.
+  DAEMON_DESC="STAND-IN ffmpeg testsrc2 -> $OUT (no bin/guised staged)"
+fi
+start_daemon() {
+  DAEMON_RUNS=$((DAEMON_RUNS + 1))
+  local log=$R/guised.$DAEMON_RUNS.log t0
+  t0=$(now)
+  if [ -x bin/guised ]; then
+    ( exec bin/guised --config guise-vm.toml --source "v4l2:$CAM" --sink "v4l2:$OUT" \
+        --avatar $AVATAR ) >"$log" 2>&1 &
+  else
+    ( exec ffmpeg -hide_banner -nostdin -loglevel warning -re \
+        -f lavfi -i "testsrc2=s=${OUT_W}x${OUT_H}:r=$OUT_FPS" -pix_fmt yuyv422 -f v4l2 $OUT ) >"$log" 2>&1 &
+  fi
+  DAEMON_PID=$!
+  DAEMON_READY=0
+  wait_capture $OUT 120 && DAEMON_READY=1
+  DAEMON_READY_S=$(elapsed "$t0")
+  DAEMON_READY_AT=$(now)
+  note "daemon run $DAEMON_RUNS (pid $DAEMON_PID): guise device ready=$DAEMON_READY after $DAEMON_READY_S s"
+}
+stop_daemon() {
+  DAEMON_RC=none
+  [ -n "$DAEMON_PID" ] || return 0
+  kill -TERM "$DAEMON_PID" 2>/dev/null
+  local i
+  for i in $(seq 50); do kill -0 "$DAEMON_PID" 2>/dev/null || break; sleep 0.2; done
+  kill -0 "$DAEMON_PID" 2>/dev/null && { note "daemon ignored SIGTERM for 10 s: SIGKILL"; kill -9 "$DAEMON_PID"; }
+  wait "$DAEMON_PID" 2>/dev/null
+  DAEMON_RC=$?
+  [ -x bin/guised ] || DAEMON_RC=0  # the stand-in (ffmpeg) exits 255 on SIGTERM
+  DAEMON_PID=
+}
+check_daemon_alive() { check "the daemon still runs" kill -0 "$DAEMON_PID"; }
+
+# --- consumers --------------------------------------------------------------------------
+# ffmpeg, as OBS-like applications read a camera: framecrc with wall-clock timestamps
+# gives the size and arrival time of every frame; every 3rd frame is kept small and grey.
+ffmpeg_consume() {  # NAME N (N a multiple of 3)
+  local graph="[0:v]split[raw][a];[a]select=not(mod(n\\,3)),split[s][c]"
+  graph+=";[s]scale=$SMALL_W:$SMALL_H,format=gray[small]"
+  graph+=";[c]crop=min(iw\\,ih*4/3):ih,scale=$SMALL_W:$SMALL_H,format=gray[crop]"
+  timeout 120 ffmpeg -hide_banner -nostdin -loglevel info -use_wallclock_as_timestamps 1 \
+    -copyts -f v4l2 -i $OUT -filter_complex "$graph" \
+    -map "[raw]" -frames:v "$2" -fps_mode passthrough -f framecrc "$R/$1.crc" \
+    -map "[small]" -frames:v $(($2 / 3)) -fps_mode passthrough -f rawvideo "$R/$1.small" \
+    -map "[crop]" -frames:v $(($2 / 3)) -fps_mode passthrough -f rawvideo "$R/$1.crop" >"$R/$1.log" 2>&1
+  CONSUMER_RC=$?
+  awk -F', *' '/^#tb 0:/ { split($0, t, "[: /]+"); tb = t[3] / t[4] }
+               !/^#/ { printf "%.6f %d\n", $3 * tb, $5 }' "$R/$1.crc" >"$R/$1.times" 2>/dev/null
+  note "ffmpeg consumer $1: rc $CONSUMER_RC, $(frames "$1") frames"
+}
+# vmtool grab: mmap streaming, as browsers and call clients read a camera
+grab() {  # NAME N: in the foreground
+  timeout 120 bin/vmtool grab $OUT "$2" "$R/$1" >"$R/$1.fmt" 2>"$R/$1.log"
+  CONSUMER_RC=$?
+  note "consumer $1: rc $CONSUMER_RC, $(frames "$1") frames, $(head -1 "$R/$1.fmt")"
+}
+grab_bg() {  # NAME: in the background until wait_consumer stops it
+  ( exec bin/vmtool grab $OUT 1000000 "$R/$1" ) >"$R/$1.fmt" 2>"$R/$1.log" &
+  CONSUMER_PID=$!
+  CONSUMER_NAME=$1
+}
+wait_consumer() {  # [SIGNAL]: send SIGNAL first, then wait (at most 30 s)
+  [ -n "${1:-}" ] && kill -"$1" "$CONSUMER_PID" 2>/dev/null
+  local i
+  for i in $(seq 150); do kill -0 "$CONSUMER_PID" 2>/dev/null || break; sleep 0.2; done
+  kill -0 "$CONSUMER_PID" 2>/dev/null && { note "consumer hangs: SIGKILL"; kill -9 "$CONSUMER_PID"; }
+  wait "$CONSUMER_PID"
+  CONSUMER_RC=$?
+  note "consumer $CONSUMER_NAME: rc $CONSUMER_RC, $(frames "$CONSUMER_NAME") frames"
+}
+frames() { wc -l <"$R/$1.times" 2>/dev/null || echo 0; }
+wait_frames() {  # N: until the background consumer has N frames (at most 60 s)
+  local end=$(($(date +%s) + 60))
+  while [ "$(date +%s)" -lt $end ]; do
+    [ "$(frames "$CONSUMER_NAME")" -ge "$1" ] && return 0
+    kill -0 "$CONSUMER_PID" 2>/dev/null || return 1
+    sleep 0.2
+  done
+  return 1
+}
+more_frames() {  # N DESCRIPTION: checks that N more frames arrive
+  local target=$(($(frames "$CONSUMER_NAME") + $1))
+  check "$CONSUMER_NAME: $2 ($1 more frames arrive)" wait_frames $target
+}
+
+check_stream() {  # NAME MIN_FRAMES: count and size of the frames the consumer got
+  local n sizes want=$((OUT_W * OUT_H * 2))
+  n=$(frames "$1")
+  sizes=$(awk '{ print $2 }' "$R/$1.times" 2>/dev/null | sort -u | tr '\n' ' ')
+  check "$1: $n frames (>= $2)" test "$n" -ge "$2"
+  check "$1: every frame is $want bytes, ${OUT_W}x${OUT_H} YUYV (got: ${sizes:-none})" \
+    test "$sizes" = "$want "
+  if [ -f "$R/$1.fmt" ]; then
+    check "$1: the device's format is ${OUT_W}x${OUT_H} YUYV ($(head -1 "$R/$1.fmt"))" \
+      grep -q "format=YUYV width=$OUT_W height=$OUT_H " "$R/$1.fmt"
+  fi
+}
+check_not_camera() {  # NAME: no output frame looks like any camera frame
+  bin/vmtool ncc $SMALL_W $SMALL_H "$R/$1.small" ref.small >"$R/$1.ncc-small" 2>&1
+  bin/vmtool ncc $SMALL_W $SMALL_H "$R/$1.crop" ref.small >"$R/$1.ncc-crop" 2>&1
+  local m
+  m=$(max_of "$(kv max "$R/$1.ncc-small")" "$(kv max "$R/$1.ncc-crop")")
+  check "$1: not the camera image (max NCC with the clip $m < $MAX_CAMERA_NCC)" num_lt "$m" $MAX_CAMERA_NCC
+}
+gaps() {  # NAME: "max=S at=INDEX n=N"; the first two intervals are the consumer's start-up
+  awk '{ if (NR > 3 && $1 - last > max) { max = $1 - last; at = NR - 1 }; last = $1 }
+       END { printf "max=%.3f at=%d n=%d\n", max, at, NR }' "$R/$1.times"
+}
+check_gaps() {  # NAME MAX_S
+  gaps "$1" >"$R/$1.gaps"
+  local g
+  g=$(kv max "$R/$1.gaps")
+  check "$1: the output never pauses longer than $2 s (longest gap $g s)" num_lt "$g" "$2"
+}
+check_frames_after() {  # NAME EPOCH: frames keep arriving after that moment
+  local n
+  n=$(awk -v t="$2" '$1 > t { n++ } END { print n + 0 }' "$R/$1.times")
+  check "$1: frames arrive after the restart ($n)" test "$n" -ge 5
+}
+check_motion() {  # NAME: the output moves if and only if the avatar moves offline too
+  bin/vmtool motion $SMALL_W $SMALL_H "$R/$1.small" >"$R/$1.motion" 2>&1
+  local mad distinct
+  mad=$(kv max_mad "$R/$1.motion")
+  distinct=$(kv distinct "$R/$1.motion")
+  if [ ! -f motion-ref.txt ]; then
+    note "$1: motion max_mad=$mad distinct=$distinct; not checked (no offline reference: stand-in daemon)"
+  elif [ "$(kv moves motion-ref.txt)" = 1 ]; then
+    check "$1: the avatar moves, as it does offline on the clip (max change $mad, $distinct distinct frames)" \
+      num_ge "$mad" $MIN_MOTION_MAD
+  else
+    check "$1: the avatar is still, as it is offline on the clip (max change $mad grey levels)" \
+      num_lt "$mad" $STILL_MAD
+  fi
+}
+
+# --- the project's own tests that need real V4L2 devices --------------------------------
+run_unit_tests() {
+  local t name rc skipped
+  for t in tests/*_test; do
+    [ -x "$t" ] || continue
+    name=$(basename "$t")
+    section "unit tests on the real devices: $name"
+    GUISE_CACHE=$share GUISE_TEST_CAMERA=$CAM GUISE_TEST_LOOPBACK=$OUT timeout 120 "$t" \
+      --gtest_brief=1 >"$R/$name.log" 2>&1
+    rc=$?
+    skipped=$(sed -n 's/.*\[  SKIPPED \] \([0-9]*\) test.*/\1/p' "$R/$name.log" | head -1)
+    grep -E '^\[  (PASSED|FAILED|SKIPPED) ' "$R/$name.log" | sed 's/^/   /'
+    check "$name passes in the guest (rc $rc, ${skipped:-0} skipped)" test $rc = 0
+  done
+}
+
+# --- the browser ----------------------------------------------------------------------
+run_chromium() {
+  if ! command -v chromium >/dev/null; then
+    check "chromium is installed on the host (apt-get install chromium)" false
+    return
+  fi
+  # the guest's /var is an empty tmpfs: the host's font cache saves Chromium a rebuild
+  [ -d fc-cache ] && mkdir -p /var/cache/fontconfig && cp fc-cache/* /var/cache/fontconfig/
+  local t0 line
+  t0=$(now)
+  GUISE_CHROMIUM_TIMEOUT=150 chromium/open-page /tmp/chromium guise 10 2>"$R/chromium-open-page.log"
+  cp -r /tmp/chromium "$R/" 2>/dev/null
+  note "chromium: result after $(elapsed "$t0") s"
+  python3 chromium/check-result /tmp/chromium/result.json --label guise \
+    --size ${OUT_W}x${OUT_H} --camera ref.thumb --max-camera-ncc $MAX_CAMERA_NCC >"$R/chromium-checks.txt" 2>&1
+  while IFS= read -r line; do
+    case "$line" in
+      PASS:*) echo "$line"; passed=$((passed + 1)) ;;
+      FAIL:*) echo "$line"; failed=$((failed + 1)) ;;
+      *) note "$line" ;;
+    esac
+  done <"$R/chromium-checks.txt"
+}
