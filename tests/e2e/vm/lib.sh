@@ -88,7 +88,7 @@ start_daemon() {
   t0=$(now)
   if [ -x bin/guised ]; then
     ( exec bin/guised --config guise-vm.toml --source "v4l2:$CAM" --sink "v4l2:$OUT" \
-        --avatar $AVATAR ) >"$log" 2>&1 &
+        --avatar $AVATAR --stats "$R/guised.$DAEMON_RUNS.stats.json" ) >"$log" 2>&1 &
   else
     ( exec ffmpeg -hide_banner -nostdin -loglevel warning -re \
         -f lavfi -i "testsrc2=s=${OUT_W}x${OUT_H}:r=$OUT_FPS" -pix_fmt yuyv422 -f v4l2 $OUT ) >"$log" 2>&1 &
@@ -217,36 +217,56 @@ check_motion() {  # NAME: the output moves if and only if the avatar moves offli
 }
 
 # --- the project's own tests that need real V4L2 devices --------------------------------
-run_unit_tests() {
-  local t name rc skipped
+run_unit_tests() {  # the V4L2 cases of tests/io skip on a host without v4l2loopback
+  local t name rc skipped feeder
   for t in tests/*_test; do
     [ -x "$t" ] || continue
     name=$(basename "$t")
-    section "unit tests on the real devices: $name"
-    GUISE_CACHE=$share GUISE_TEST_CAMERA=$CAM GUISE_TEST_LOOPBACK=$OUT timeout 120 "$t" \
-      --gtest_brief=1 >"$R/$name.log" 2>&1
+    section "unit tests on the real devices: $name (idle /dev/video12, fed /dev/video13)"
+    ( exec bin/vmtool camera /dev/video13 yuyv $CAM_W $CAM_H $CAM_FPS "/tmp/cam-${CAM_W}x${CAM_H}.yuyv" ) \
+      2>>"$R/camera.log" &
+    feeder=$!
+    wait_capture /dev/video13 30
+    # the preview tests need Xvfb and llvmpipe: a minute under TCG for nothing V4L2
+    GUISE_CACHE=$share GUISE_TEST_LOOPBACK_OUT=/dev/video12 GUISE_TEST_LOOPBACK_IN=/dev/video13 \
+      timeout 240 "$t" --gtest_brief=1 --gtest_filter=-Preview* >"$R/$name.log" 2>&1
     rc=$?
+    kill $feeder
+    wait $feeder 2>/dev/null
     skipped=$(sed -n 's/.*\[  SKIPPED \] \([0-9]*\) test.*/\1/p' "$R/$name.log" | head -1)
     grep -E '^\[  (PASSED|FAILED|SKIPPED) ' "$R/$name.log" | sed 's/^/   /'
+    grep -E '^\[  SKIPPED \] [A-Za-z]' "$R/$name.log" | sed 's/^/   /'
     check "$name passes in the guest (rc $rc, ${skipped:-0} skipped)" test $rc = 0
   done
 }
 
 # --- the browser ----------------------------------------------------------------------
-run_chromium() {
-  if ! command -v chromium >/dev/null; then
+# Chromium takes a minute or more to start under emulation, so it starts in the
+# background once the guise camera is up, and its result is collected later (before
+# the daemon restart, which would hide the camera from a page that opened just then).
+CHROMIUM_PID=
+start_chromium() {
+  command -v chromium >/dev/null || return 0
+  # the guest's /var is an empty tmpfs: the host's font cache saves Chromium a rebuild
+  [ -d fc-cache ] && mkdir -p /var/cache/fontconfig && cp fc-cache/* /var/cache/fontconfig/
+  CHROMIUM_T0=$(now)
+  GUISE_CHROMIUM_TIMEOUT=$CHROMIUM_TIMEOUT_S chromium/open-page /tmp/chromium guise 10 \
+    2>"$R/chromium-open-page.log" &
+  CHROMIUM_PID=$!
+  note "chromium started in the background (pid $CHROMIUM_PID)"
+}
+finish_chromium() {
+  section "browser: headless Chromium opened 'guise' with getUserMedia"
+  if [ -z "$CHROMIUM_PID" ]; then
     check "chromium is installed on the host (apt-get install chromium)" false
     return
   fi
-  # the guest's /var is an empty tmpfs: the host's font cache saves Chromium a rebuild
-  [ -d fc-cache ] && mkdir -p /var/cache/fontconfig && cp fc-cache/* /var/cache/fontconfig/
-  local t0 line
-  t0=$(now)
-  GUISE_CHROMIUM_TIMEOUT=150 chromium/open-page /tmp/chromium guise 10 2>"$R/chromium-open-page.log"
+  wait "$CHROMIUM_PID"
+  note "chromium: result after $(elapsed "$CHROMIUM_T0") s (rc $?)"
   cp -r /tmp/chromium "$R/" 2>/dev/null
-  note "chromium: result after $(elapsed "$t0") s"
   python3 chromium/check-result /tmp/chromium/result.json --label guise \
     --size ${OUT_W}x${OUT_H} --camera ref.thumb --max-camera-ncc $MAX_CAMERA_NCC >"$R/chromium-checks.txt" 2>&1
+  local line
   while IFS= read -r line; do
     case "$line" in
       PASS:*) echo "$line"; passed=$((passed + 1)) ;;

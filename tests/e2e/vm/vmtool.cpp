@@ -8,7 +8,8 @@
 //                                   device offers Video Capture (exit 1 if it never does)
 //   vmtool camera DEV yuyv W H FPS FILE        writes FILE's W*H*2-byte frames, looped,
 //   vmtool camera DEV mjpeg W H FPS JPEG...    or the JPEG files, at FPS, until SIGTERM;
-//                                   exit 3 when the device holds another format
+//                                   exit 3 when the device holds another format; what a
+//                                   camera driver does for its reader, with write() I/O
 //   vmtool grab DEV N PREFIX        mmap-streams N frames (or until SIGTERM) of a YUYV
 //                                   device; writes PREFIX.times ("unix_time bytes" per
 //                                   frame, flushed each frame), PREFIX.small (the Y plane
@@ -132,6 +133,11 @@ int camera(const char* dev, const std::string& kind, unsigned w, unsigned h, dou
                  fourcc(fmt.fmt.pix.pixelformat).c_str(), w, h, fourcc(want).c_str());
     return 3;
   }
+  // v4l2loopback 0.12 counts an opener as the producer only after STREAMON: a producer
+  // that just write()s leaves the device capture-only when it exits while a reader (the
+  // daemon) holds it, and no producer can open it again (ffmpeg's v4l2 output does that)
+  v4l2_buf_type type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
+  if (xioctl(fd, VIDIOC_STREAMON, &type) < 0) return fail("VIDIOC_STREAMON", dev);
   std::signal(SIGTERM, on_signal);
   std::signal(SIGINT, on_signal);
   const auto period = std::chrono::duration<double>(1.0 / fps);
@@ -142,6 +148,7 @@ int camera(const char* dev, const std::string& kind, unsigned w, unsigned h, dou
     next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(period);
     std::this_thread::sleep_until(next);
   }
+  xioctl(fd, VIDIOC_STREAMOFF, &type);
   close(fd);
   return 0;
 }
