@@ -36,6 +36,7 @@ set(GUISE_DATADIR "${CMAKE_INSTALL_FULL_DATADIR}/guise")
 add_subdirectory(lib)
 add_subdirectory(daemon)
 add_subdirectory(tools)
+add_subdirectory(models)
 
 if(GUISE_BUILD_TESTS)
   enable_testing()
@@ -51,3 +52,5 @@ install(FILES config/modules-load-guise.conf DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RENAME guise.conf)
 install(FILES systemd/guised.service DESTINATION ${CMAKE_INSTALL_LIBDIR}/systemd/user)
 install(FILES docs/man/guised.1 docs/man/guisectl.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+install(FILES config/guisectl.bash-completion DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
+        RENAME guisectl)

@@ -99,7 +99,9 @@ TEST_F(ServerTest, AClientThatStopsReadingIsDroppedWithoutStallingOthers) {
   const std::string payload(4096, 'e');
   for (int i = 0; i < 2000; ++i) {
     server_->post_event("flood", {{"pad", payload}});
-    if (i % 200 == 0) ASSERT_TRUE(fast.call("ping", {}, 5s)->ok) << "round " << i;
+    if (i % 200 == 0) {
+      ASSERT_TRUE(fast.call("ping", {}, 5s)->ok) << "round " << i;
+    }
   }
   EXPECT_TRUE(fast.call("ping", {}, 5s)->ok);
   EXPECT_LE(server_->client_count(), 2u);
