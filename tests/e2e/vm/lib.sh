@@ -110,9 +110,21 @@ stop_daemon() {
   wait "$DAEMON_PID" 2>/dev/null
   DAEMON_RC=$?
   [ -x bin/guised ] || DAEMON_RC=0  # the stand-in (ffmpeg) exits 255 on SIGTERM
+  note "daemon run $DAEMON_RUNS ended (rc $DAEMON_RC): $(tail -1 "$R/guised.$DAEMON_RUNS.log")"
   DAEMON_PID=
 }
 check_daemon_alive() { check "the daemon still runs" kill -0 "$DAEMON_PID"; }
+check_camera_followed() {  # WHAT: the daemon reads the camera again (guisectl status)
+  [ -x bin/guisectl ] || { note "no guisectl staged: camera state not checked"; return; }
+  local i state
+  for i in 1 2 3; do
+    bin/guisectl status --json >"$R/status.json" 2>&1
+    state=$(sed -n 's/.*"camera": *"\([^"]*\)".*/\1/p' "$R/status.json")
+    [ "$state" = ok ] && break
+    sleep 2
+  done
+  check "the daemon follows the camera again $1 (guisectl status: camera ${state:-?})" test "$state" = ok
+}
 
 # --- consumers --------------------------------------------------------------------------
 # ffmpeg, as OBS-like applications read a camera: framecrc with wall-clock timestamps
@@ -241,28 +253,39 @@ run_unit_tests() {  # the V4L2 cases of tests/io skip on a host without v4l2loop
 }
 
 # --- the browser ----------------------------------------------------------------------
-# Chromium takes a minute or more to start under emulation, so it starts in the
-# background once the guise camera is up, and its result is collected later (before
-# the daemon restart, which would hide the camera from a page that opened just then).
+# Chromium takes minutes to start under emulation, so it starts in the background once
+# the guise camera is up; its page waits for go.txt before it opens the camera, which
+# finish_chromium writes when no other consumer reads (see page.html: v4l2loopback 0.12
+# breaks a reader's streaming when another reader starts or stops).
 CHROMIUM_PID=
 start_chromium() {
+  [ "$BROWSER" = 1 ] || return 0
   command -v chromium >/dev/null || return 0
   # the guest's /var is an empty tmpfs: the host's font cache saves Chromium a rebuild
   [ -d fc-cache ] && mkdir -p /var/cache/fontconfig && cp fc-cache/* /var/cache/fontconfig/
   CHROMIUM_T0=$(now)
-  GUISE_CHROMIUM_TIMEOUT=$CHROMIUM_TIMEOUT_S chromium/open-page /tmp/chromium guise 10 \
-    2>"$R/chromium-open-page.log" &
+  mkdir -p /tmp/chromium
+  GUISE_CHROMIUM_TIMEOUT=$CHROMIUM_TIMEOUT_S GUISE_CHROMIUM_WAIT=go.txt \
+    chromium/open-page /tmp/chromium guise 5 2>"$R/chromium-open-page.log" &
   CHROMIUM_PID=$!
   note "chromium started in the background (pid $CHROMIUM_PID)"
 }
 finish_chromium() {
   section "browser: headless Chromium opened 'guise' with getUserMedia"
+  if [ "$BROWSER" != 1 ]; then
+    note "NOTE: skipped (GUISE_VM_BROWSER=0); tests/e2e/chromium/run checks the page on the host"
+    return
+  fi
   if [ -z "$CHROMIUM_PID" ]; then
     check "chromium is installed on the host (apt-get install chromium)" false
     return
   fi
+  # nothing else reads the guise device now: let the page open it
+  local go_t0
+  go_t0=$(now)
+  echo go >/tmp/chromium/go.txt
   wait "$CHROMIUM_PID"
-  note "chromium: result after $(elapsed "$CHROMIUM_T0") s (rc $?)"
+  note "chromium: result $(elapsed "$CHROMIUM_T0") s after its start, $(elapsed "$go_t0") s after 'go' (rc $?)"
   cp -r /tmp/chromium "$R/" 2>/dev/null
   python3 chromium/check-result /tmp/chromium/result.json --label guise \
     --size ${OUT_W}x${OUT_H} --camera ref.thumb --max-camera-ncc $MAX_CAMERA_NCC >"$R/chromium-checks.txt" 2>&1
