@@ -25,6 +25,7 @@ namespace {
 
 constexpr auto kCaptureTimeout = 100ms;   // how often capture wakes to check stop / stalls
 constexpr auto kProcessTimeout = 50ms;
+constexpr int kRestartAfterStalls = 3;    // a stall this many stall_timeouts long reopens
 constexpr TimestampNs kNsPerSec = 1'000'000'000;
 
 void sleep_until_ns(TimestampNs t) {
@@ -140,6 +141,7 @@ void Engine::capture_loop() {
   bool lost = false;
   TimestampNs next_reopen = 0;
   std::string last_reopen_error;
+  bool restart = false;
   while (!stop_.load()) {
     if (lost) {
       const TimestampNs now = monotonic_now_ns();
@@ -149,8 +151,9 @@ void Engine::capture_loop() {
       }
       // Nobody may hold a frame of the old device while it is reopened (its pool may go).
       camera_slot_.clear_and_wait_idle([this] { return stop_.load(); });
-      if (auto r = source_->reopen(); r) {
+      if (auto r = restart ? source_->restart() : source_->reopen(); r) {
         lost = false;
+        restart = false;
         last_reopen_error.clear();
         last_frame = monotonic_now_ns();
         spdlog::info("camera: reopened {}", source_->info().description);
@@ -179,6 +182,15 @@ void Engine::capture_loop() {
         if (monotonic_now_ns() - last_frame > stall_ns) {
           set_camera_ok(false, fmt::format("no frame for {:.1f} s (stalled)",
                                            options_.config.camera.stall_timeout));
+        }
+        // Stalled for long: let go of the device and open it again (the producer may have
+        // switched resolution, which it cannot do while we hold the device).
+        if (monotonic_now_ns() - last_frame > kRestartAfterStalls * stall_ns) {
+          spdlog::info("camera: stalled for {:.1f} s; reopening it",
+                       kRestartAfterStalls * options_.config.camera.stall_timeout);
+          lost = true;
+          restart = true;
+          next_reopen = monotonic_now_ns();
         }
         break;
       case Errc::kCorrupt:

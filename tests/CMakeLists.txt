@@ -44,3 +44,11 @@ endforeach()
 # The protocol fuzzer (clang, libFuzzer, ASan+UBSan), bounded iterations.
 add_test(NAME fuzz.protocol COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_protocol_fuzz.sh)
 set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 600)
+
+# End to end: the real v4l2loopback module in a qemu guest (tests/e2e/vm, docs/testing.md),
+# and Chromium on the host reading the daemon's y4m through its fake-capture device.
+# The guest runs alone: under TCG it needs both cores.
+add_test(NAME e2e.vm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/vm/run ${PROJECT_BINARY_DIR})
+set_tests_properties(e2e.vm PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 900 RUN_SERIAL TRUE)
+add_test(NAME e2e.chromium COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/chromium/run ${PROJECT_BINARY_DIR})
+set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 300)

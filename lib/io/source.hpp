@@ -35,6 +35,11 @@ class Source {
   /// \brief Tries to reopen a lost device. Sources that cannot be lost return ok.
   virtual Result<void> reopen() { return {}; }
 
+  /// \brief Closes the device and opens it again, for a camera that stalled for long: a
+  /// producer may have changed the format, which it cannot do while we hold the device.
+  /// Sources without a device to release just reopen().
+  virtual Result<void> restart() { return reopen(); }
+
   virtual SourceInfo info() const = 0;
 
   /// \brief Wakes a blocked read(); thread-safe.

@@ -383,6 +383,11 @@ Result<void> V4l2Source::reopen() {
   return {};
 }
 
+Result<void> V4l2Source::restart() {
+  lost_ = true;  // release the device first, then find it again (perhaps at a new size)
+  return reopen();
+}
+
 SourceInfo V4l2Source::info() const {
   std::lock_guard lock(info_mutex_);
   return info_;

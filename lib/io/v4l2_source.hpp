@@ -32,6 +32,7 @@ class V4l2Source final : public Source {
 
   Result<CameraFrame> read(std::chrono::milliseconds timeout) override;
   Result<void> reopen() override;
+  Result<void> restart() override;
   SourceInfo info() const override;
   void interrupt() override;
 

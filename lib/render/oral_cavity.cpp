@@ -39,22 +39,6 @@ void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::
   for (int k = 0; k < 8; ++k) out[k] = pt(p, 60 + k) - cv::Point2f(origin);
 }
 
-bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f& m) {
-  const double ux = p[1].x - p[0].x, uy = p[1].y - p[0].y;
-  const double vx = p[2].x - p[0].x, vy = p[2].y - p[0].y;
-  const double det = ux * vy - uy * vx;
-  if (std::abs(det) < 1e-6) return false;
-  const double i00 = vy / det, i01 = -vx / det, i10 = -uy / det, i11 = ux / det;
-  const double ax = q[1].x - q[0].x, ay = q[1].y - q[0].y, bx = q[2].x - q[0].x,
-               by = q[2].y - q[0].y;
-  const double m00 = ax * i00 + bx * i10, m01 = ax * i01 + bx * i11;
-  const double m10 = ay * i00 + by * i10, m11 = ay * i01 + by * i11;
-  m = cv::Matx23f(static_cast<float>(m00), static_cast<float>(m01),
-                  static_cast<float>(q[0].x - m00 * p[0].x - m01 * p[0].y), static_cast<float>(m10),
-                  static_cast<float>(m11),
-                  static_cast<float>(q[0].y - m10 * p[0].x - m11 * p[0].y));
-  return true;
-}
 
 }  // namespace
 

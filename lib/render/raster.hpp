@@ -20,4 +20,8 @@ void fill_polygon_coverage(cv::Mat& mask, const cv::Point2f* pts, int n);
 /// cv::Mat::setTo it allocates nothing.
 void zero(cv::Mat& m);
 
+/// \brief The affine map taking triangle (p0, p1, p2) onto (q0, q1, q2); false if p is
+/// degenerate (twice its area below 1e-6 px^2).
+bool affine_between(const cv::Point2f p[3], const cv::Point2f q[3], cv::Matx23f& m);
+
 }  // namespace guise::render
