@@ -32,23 +32,8 @@ Corners corners(const avatar::Landmarks& p, int eye) {
   return {(a + b) * 0.5f, d, {-d.y, d.x}, std::hypot(d.x, d.y)};
 }
 
-// The lid polygon pulled towards its centroid by margin pixels, in 1/16 px relative to origin.
-void lid_polygon(const avatar::Landmarks& p, int eye, float margin, cv::Point2f origin,
-                 std::array<cv::Point, 6>& out) {
-  cv::Point2f c(0, 0);
-  for (int k = 0; k < 6; ++k) c += pt(p, 36 + 6 * eye + k);
-  c *= 1.f / 6;
-  for (int k = 0; k < 6; ++k) {
-    cv::Point2f q = pt(p, 36 + 6 * eye + k);
-    const cv::Point2f v = c - q;
-    const float len = std::hypot(v.x, v.y);
-    if (len > 1e-6f) q += v * (std::min(margin, len) / len);
-    out[k] = cv::Point(cvRound((q.x - origin.x) * (1 << kShift)),
-                       cvRound((q.y - origin.y) * (1 << kShift)));
-  }
-}
-
-// The same polygon in float pixels relative to origin.
+// The lid polygon pulled towards its centroid by margin pixels, in float pixels relative
+// to origin.
 void lid_polygon_f(const avatar::Landmarks& p, int eye, float margin, cv::Point2f origin,
                    std::array<cv::Point2f, 6>& out) {
   cv::Point2f c(0, 0);
@@ -60,6 +45,16 @@ void lid_polygon_f(const avatar::Landmarks& p, int eye, float margin, cv::Point2
     const float len = std::hypot(v.x, v.y);
     if (len > 1e-6f) q += v * (std::min(margin, len) / len);
     out[k] = q - origin;
+  }
+}
+
+// The same polygon in 1/16 px (fixed point for the rasteriser).
+void lid_polygon(const avatar::Landmarks& p, int eye, float margin, cv::Point2f origin,
+                 std::array<cv::Point, 6>& out) {
+  std::array<cv::Point2f, 6> f;
+  lid_polygon_f(p, eye, margin, origin, f);
+  for (int k = 0; k < 6; ++k) {
+    out[k] = cv::Point(cvRound(f[k].x * (1 << kShift)), cvRound(f[k].y * (1 << kShift)));
   }
 }
 
