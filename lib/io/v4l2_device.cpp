@@ -187,15 +187,10 @@ Result<UniqueFd> open_node(const std::string& path) {
   return fd;
 }
 
-Result<DeviceCaps> query_caps(int fd, const std::string& path) {
-  v4l2_capability cap{};
-  if (xioctl(fd, VIDIOC_QUERYCAP, &cap) != 0) {
-    const int err = errno;
-    return make_error(Errc::kUnsupported,
-                      fmt::format("'{}' is not a V4L2 device (VIDIOC_QUERYCAP: {}); give a "
-                                  "/dev/videoN node or a camera name; {}",
-                                  path, errno_string(err), describe_cameras()));
-  }
+
+namespace {
+/// The caps of \p path from its VIDIOC_QUERYCAP answer (device_caps when the driver has them).
+DeviceCaps caps_from(const std::string& path, const v4l2_capability& cap) {
   DeviceCaps caps;
   caps.path = path;
   caps.driver = cstr(cap.driver, sizeof cap.driver);
@@ -205,6 +200,19 @@ Result<DeviceCaps> query_caps(int fd, const std::string& path) {
   caps.device_caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
   return caps;
 }
+}  // namespace
+
+Result<DeviceCaps> query_caps(int fd, const std::string& path) {
+  v4l2_capability cap{};
+  if (xioctl(fd, VIDIOC_QUERYCAP, &cap) != 0) {
+    const int err = errno;
+    return make_error(Errc::kUnsupported,
+                      fmt::format("'{}' is not a V4L2 device (VIDIOC_QUERYCAP: {}); give a "
+                                  "/dev/videoN node or a camera name; {}",
+                                  path, errno_string(err), describe_cameras()));
+  }
+  return caps_from(path, cap);
+}
 
 std::vector<DeviceCaps> scan_devices() {
   std::vector<DeviceCaps> out;
@@ -213,15 +221,7 @@ std::vector<DeviceCaps> scan_devices() {
     if (!fd) continue;
     v4l2_capability cap{};
     if (xioctl(fd.get(), VIDIOC_QUERYCAP, &cap) != 0) continue;
-    DeviceCaps caps;
-    caps.path = node;
-    caps.driver = cstr(cap.driver, sizeof cap.driver);
-    caps.card = cstr(cap.card, sizeof cap.card);
-    caps.bus_info = cstr(cap.bus_info, sizeof cap.bus_info);
-    caps.capabilities = cap.capabilities;
-    caps.device_caps =
-        (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
-    out.push_back(std::move(caps));
+    out.push_back(caps_from(node, cap));
   }
   return out;
 }

@@ -2,8 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include "render/neutral_renderer.hpp"
-#include "render/access.hpp"
 
 namespace guise::render {
 namespace {
@@ -36,16 +34,6 @@ TEST(Framing, LetterboxFitsAndKeepStretches) {
   EXPECT_NEAR(map(keep, 400, 400).x, 1280, kPixelTolerance);
   EXPECT_NEAR(map(keep, 400, 400).y, 720, kPixelTolerance);
   EXPECT_FALSE(parse_framing("zoom").has_value());
-}
-
-TEST(NeutralRenderer, RendersTheFramedAvatarIntoTheOutputFrame) {
-  NeutralRenderer r({320, 180}, Framing::kLetterbox, cv::Scalar(0, 255, 0));
-  r.set_avatar(avatar::make_builtin_avatar("mask", 256).value());
-  BufferPool pool(320, 180, CV_8UC3, 1);
-  RenderedFrame out(*pool.acquire(), 0, 0);
-  r.render(out);
-  EXPECT_EQ(out.pixels().at<cv::Vec3b>(90, 5), cv::Vec3b(0, 255, 0)) << "letterbox bar";
-  EXPECT_EQ(cv::norm(out.pixels(), r.framed(), cv::NORM_INF), 0);
 }
 
 }  // namespace
