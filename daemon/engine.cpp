@@ -65,6 +65,12 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.output = {c.output.width, c.output.height, c.output.fps, c.output.format};
   settings.framing = render::parse_framing(c.render.framing).value_or(render::Framing::kPortrait);
   settings.background = background_colour(c.render.background);
+  auto background = render::parse_background(c.render.background);
+  if (!background) {
+    return make_error(background.error().code,
+                      fmt::format("render.background: {}", background.error().message));
+  }
+  settings.background_override = std::move(*background);
   settings.avatar = c.avatar.name;
   settings.avatar_dir = c.avatar.directory.empty() ? avatar::default_avatar_dir()
                                                    : std::filesystem::path(c.avatar.directory);
@@ -72,6 +78,8 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.mouth = render::parse_mouth_mode(c.render.mouth).value_or(render::MouthMode::kUser);
   settings.alpha = static_cast<float>(c.transfer.alpha);
   settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
+  settings.smoothing_hz = static_cast<float>(c.tracking.smoothing);
+  settings.smoothing_beta = static_cast<float>(c.tracking.smoothing_beta);
   auto pipeline = pipeline::Pipeline::create(settings);
   if (!pipeline) return pipeline.error();
   e->pipeline_ = std::move(*pipeline);
@@ -242,8 +250,18 @@ void Engine::process_loop() {
         c = options_.config;
       }
       (void)pipeline_->set_mouth(c.render.mouth);
+      std::optional<render::Background> background;
+      {
+        std::lock_guard lock(pending_mutex_);
+        background.swap(pending_background_);
+      }
+      if (background) pipeline_->set_background(*background);
       if (auto r = pipeline_->set_transfer(static_cast<float>(c.transfer.alpha),
                                            static_cast<float>(c.transfer.pose_damping)); !r) {
+        spdlog::error("settings: {}", r.error().message);
+      }
+      if (auto r = pipeline_->set_smoothing(static_cast<float>(c.tracking.smoothing),
+                                            static_cast<float>(c.tracking.smoothing_beta)); !r) {
         spdlog::error("settings: {}", r.error().message);
       }
     }
@@ -391,7 +409,21 @@ void Engine::apply_config(const config::Config& config) {
     }
   }
   spdlog::set_level(spdlog::level::from_str(config.daemon.log_level));
+  std::optional<render::Background> background;
+  if (config.render.background != options_.config.render.background) {
+    auto b = render::parse_background(config.render.background);
+    if (b) {
+      background = std::move(*b);
+    } else {
+      spdlog::error("reload: render.background: {}; keeping {}", b.error().message,
+                    options_.config.render.background);
+    }
+  }
   std::lock_guard lock(pending_mutex_);
+  if (background) {
+    options_.config.render.background = config.render.background;
+    pending_background_ = std::move(background);
+  }
   const auto& o = options_.config;
   if (config.output.width != o.output.width || config.output.height != o.output.height ||
       config.output.fps != o.output.fps || config.output.format != o.output.format ||
@@ -403,6 +435,7 @@ void Engine::apply_config(const config::Config& config) {
   options_.config.transfer = config.transfer;
   options_.config.render.mouth = config.render.mouth;
   options_.config.render.texture_weight = config.render.texture_weight;
+  settings_dirty_.store(true);  // the processing thread applies them between two frames
 }
 
 Result<void> Engine::set_preview(bool on) {
@@ -463,8 +496,14 @@ const LiveKey kLiveKeys[] = {
      [](config::Config& c, double, const std::string& t) { c.daemon.log_level = t; }, false},
     {"mouth", [](const config::Config& c) { return c.render.mouth; },
      [](config::Config& c, double, const std::string& t) { c.render.mouth = t; }, false},
+    {"background", [](const config::Config& c) { return c.render.background; },
+     [](config::Config& c, double, const std::string& t) { c.render.background = t; }, false},
     {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); },
      [](config::Config& c, double v, const std::string&) { c.transfer.pose_damping = v; }, true},
+    {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); },
+     [](config::Config& c, double v, const std::string&) { c.tracking.smoothing = v; }, true},
+    {"smoothing_beta", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing_beta); },
+     [](config::Config& c, double v, const std::string&) { c.tracking.smoothing_beta = v; }, true},
 };
 const LiveKey* find_live_key(const std::string& key) {
   for (const auto& k : kLiveKeys) {
@@ -507,11 +546,18 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
       return make_error(Errc::kInvalidArgument, fmt::format("{}: '{}' is not a number", key, value));
     }
   }
+  std::optional<render::Background> background;
+  if (key == "background") {  // decode an image here, on the control thread, not per frame
+    auto b = render::parse_background(value);
+    if (!b) return b.error();
+    background = std::move(*b);
+  }
   std::lock_guard lock(pending_mutex_);
   config::Config candidate = options_.config;
   k->set(candidate, number, value);
   if (auto v = config::validate(candidate); !v) return v.error();
   options_.config = std::move(candidate);
+  if (background) pending_background_ = std::move(background);
   if (key == "log_level") spdlog::set_level(spdlog::level::from_str(value));
   settings_dirty_.store(true);
   spdlog::info("set {} = {}", key, value);

@@ -127,6 +127,7 @@ class Engine {
   }
   EventFn events_;
   mutable std::mutex pending_mutex_;      ///< guards pending_avatar_ and options_.config
+  std::optional<render::Background> pending_background_;  // set/reload -> processing thread
   std::optional<avatar::Avatar> pending_avatar_;
   std::atomic<bool> paused_{false};
   std::atomic<TimestampNs> switch_requested_ns_{0};

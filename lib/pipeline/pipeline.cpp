@@ -18,6 +18,15 @@ constexpr std::size_t kOutputPoolSize = 4;
 // Eye openness relative to the user's neutral is clamped to this (wide-eyed surprise).
 constexpr float kMaxRelativeOpenness = 1.4f;
 
+Result<void> check_smoothing(float min_cutoff_hz, float beta) {
+  if (!(min_cutoff_hz > 0.f && min_cutoff_hz <= 1000.f) || !(beta >= 0.f && beta <= 1000.f)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("smoothing {} Hz / beta {}: the cutoff must be in (0, 1000] Hz "
+                                  "and beta in [0, 1000]", min_cutoff_hz, beta));
+  }
+  return {};
+}
+
 template <typename M>
 M lerp(const M& a, const M& b, float t) {
   return a + (b - a) * t;
@@ -39,7 +48,11 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
                       fmt::format("output size {}x{}: width and height must be even and >= 16",
                                   settings.output.width, settings.output.height));
   }
-  auto tracker = track::Tracker::create();
+  if (auto r = check_smoothing(settings.smoothing_hz, settings.smoothing_beta); !r) return r.error();
+  track::TrackerOptions tracker_options;
+  tracker_options.point_smoothing.min_cutoff_hz = settings.smoothing_hz;
+  tracker_options.point_smoothing.beta = settings.smoothing_beta;
+  auto tracker = track::Tracker::create(tracker_options);
   if (!tracker) return tracker.error();
   transfer::TransferOptions topts;
   topts.alpha = settings.alpha;
@@ -50,6 +63,7 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   ropts.output = {settings.output.width, settings.output.height};
   ropts.framing = settings.framing;
   ropts.background = settings.background;
+  ropts.background_override = settings.background_override;
   ropts.backend = settings.backend;
   ropts.mouth = settings.mouth;
   auto renderer = render::AvatarRenderer::create(ropts);
@@ -100,6 +114,22 @@ Result<void> Pipeline::set_mouth(std::string_view mode) {
   if (!m) return make_error(Errc::kInvalidArgument, fmt::format("mouth '{}': use user or synthetic", mode));
   // The renderer reads its options at creation; keep the setting for the next avatar too.
   settings_.mouth = *m;
+  return {};
+}
+
+void Pipeline::set_background(const render::Background& background) {
+  settings_.background_override = background;
+  renderer_->set_background(background);
+}
+
+Result<void> Pipeline::set_smoothing(float min_cutoff_hz, float beta) {
+  if (auto r = check_smoothing(min_cutoff_hz, beta); !r) return r;
+  track::OneEuroOptions o = tracker_.options().point_smoothing;
+  o.min_cutoff_hz = min_cutoff_hz;
+  o.beta = beta;
+  tracker_.set_point_smoothing(o);
+  settings_.smoothing_hz = min_cutoff_hz;
+  settings_.smoothing_beta = beta;
   return {};
 }
 

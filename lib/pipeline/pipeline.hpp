@@ -24,13 +24,19 @@ namespace guise::pipeline {
 struct Settings {
   io::OutputFormat output;
   render::Framing framing = render::Framing::kPortrait;
-  cv::Scalar background{0, 0, 0};
+  cv::Scalar background{0, 0, 0};  ///< letterbox bars
+  /// What shows behind the head (config render.background); kKeep: the avatar's choice.
+  render::Background background_override;
   std::string avatar = "mask";
   std::filesystem::path avatar_dir;
   render::Backend backend = render::Backend::kAuto;
   render::MouthMode mouth = render::MouthMode::kUser;
   float alpha = 0.001f;          ///< eq. 9
   float pose_damping = 0.f;      ///< 0 follows the head's translation, 1 pins the avatar
+  /// Landmark One-Euro filter (config tracking.smoothing / smoothing_beta): cutoff at rest
+  /// in Hz, and its gain per eye distance per second of motion.
+  float smoothing_hz = 1.f;
+  float smoothing_beta = 8.f;
   /// The tracker works on a copy of the camera frame at most this wide (DESIGN.md: ~640).
   int tracking_width = 640;
   /// Per-frame fraction of the way back to the neutral pose once the face is lost
@@ -93,6 +99,10 @@ class Pipeline {
   Result<void> set_mouth(std::string_view mode);
   /// \brief Re-solves the transfer with new eq. 9 alpha and pose damping (a few ms).
   Result<void> set_transfer(float alpha, float pose_damping);
+  /// \brief Changes what shows behind the head from the next frame on.
+  void set_background(const render::Background& background);
+  /// \brief Changes the landmark smoothing (config tracking.smoothing, smoothing_beta).
+  Result<void> set_smoothing(float min_cutoff_hz, float beta);
 
  private:
   Pipeline(const Settings& settings, track::Tracker tracker, transfer::Transfer transfer,

@@ -144,6 +144,19 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
       options_.framing == Framing::kLetterbox ? cv::BORDER_CONSTANT : cv::BORDER_REPLICATE;
   cv::warpAffine(src, framed, m_src, options_.output, cv::INTER_LINEAR, border,
                  options_.background);
+  const Background background = options_.background_override.mode != avatar::BackgroundMode::kKeep
+                                    ? options_.background_override
+                                    : avatar_background(avatar);
+  cv::Mat alpha;  // the avatar's own transparency, framed: its foreground when it has one
+  if (background.mode != avatar::BackgroundMode::kKeep && avatar.image.channels() == 4) {
+    cv::Mat a;
+    cv::extractChannel(avatar.image, a, 3);
+    if (a.depth() == CV_16U) a.convertTo(a, CV_8U, 1.0 / 257);
+    if (a.depth() == CV_8U) {
+      if (src.size() != a.size()) cv::resize(a, a, src.size(), 0, 0, cv::INTER_AREA);
+      cv::warpAffine(a, alpha, m_src, options_.output, cv::INTER_LINEAR, border, cv::Scalar(0));
+    }
+  }
 
   const cv::Matx23d a(m.ptr<double>());
   avatar::Landmarks points;
@@ -166,6 +179,8 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
     return make_error(mesh.error().code,
                       fmt::format("avatar '{}': {}", avatar.name, mesh.error().message));
   }
+
+  replace_background(framed, alpha, *mesh, background);
 
   // Commit: nothing below refuses the avatar.
   framing_ = m;
@@ -195,6 +210,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   prepared_ = &avatar;
   prepared_pixels_ = avatar.image.data;
   prepared_name_ = avatar.name;
+  reprepare_ = false;
   if (gles_) {
     if (auto r = gles_->set_mesh(mesh_, texture_); !r) {
       spdlog::warn("GLES upload failed, rendering on the CPU from now on: {}", r.error().message);
@@ -215,6 +231,11 @@ avatar::Landmarks AvatarRenderer::to_output(const avatar::Landmarks& p) const {
     q(i, 1) = static_cast<float>(a(1, 0) * x + a(1, 1) * y + a(1, 2));
   }
   return q;
+}
+
+void AvatarRenderer::set_background(const Background& background) {
+  options_.background_override = background;
+  reprepare_ = true;
 }
 
 RenderInput AvatarRenderer::neutral_input() const {
@@ -253,7 +274,7 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
   }
   if (input.avatar == nullptr) return make_error(Errc::kInvalidArgument, "render: no avatar given");
   if (input.avatar != prepared_ || input.avatar->image.data != prepared_pixels_ ||
-      input.avatar->name != prepared_name_) {
+      input.avatar->name != prepared_name_ || reprepare_) {
     if (auto r = set_avatar(*input.avatar); !r) return r;
   }
   cv::Mat& px = out.mutable_pixels(RenderAccess::key());

@@ -12,6 +12,7 @@
 #include "avatar/avatar.hpp"
 #include "core/frame.hpp"
 #include "core/result.hpp"
+#include "render/background.hpp"
 #include "render/cpu_warper.hpp"
 #include "render/framing.hpp"
 #include "render/gaze.hpp"
@@ -58,6 +59,9 @@ struct RenderOptions {
   cv::Size output{1280, 720};
   Framing framing = Framing::kPortrait;
   cv::Scalar background{0, 0, 0};  ///< letterbox bars and the colour under avatar alpha
+  /// What shows behind the head (config render.background); kKeep: the avatar's own
+  /// choice (avatar.json "background").
+  Background background_override;
   Backend backend = Backend::kAuto;
   MouthMode mouth = MouthMode::kUser;
   OralCavityOptions oral;
@@ -85,6 +89,10 @@ class AvatarRenderer {
   /// \brief Renders \p input into \p out (output size, BGR). \p oral (may be null) is used
   /// only with mouth = user. On error \p out is left as the neutral avatar.
   Result<void> render(const RenderInput& input, const OralCavityInput* oral, RenderedFrame& out);
+
+  /// \brief Changes what shows behind the head (`guisectl set background`); the avatar is
+  /// prepared again at the next render() (a few ms, like a switch).
+  void set_background(const Background& background);
 
   /// \brief An input that reproduces the neutral avatar; its avatar pointer is the one
   /// given to the last set_avatar(), which the caller keeps alive.
@@ -127,6 +135,7 @@ class AvatarRenderer {
   const uchar* prepared_pixels_ = nullptr;
   std::string prepared_name_;
   bool last_user_mouth_ = false;
+  bool reprepare_ = false;  // set_background() was called: set_avatar() again
 };
 
 /// \brief Converts an avatar image to 8-bit BGR: grey is expanded, alpha composited over

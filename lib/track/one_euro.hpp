@@ -25,6 +25,9 @@ class OneEuro {
   explicit OneEuro(OneEuroOptions o = {}) : o_(o) {}
 
   void reset() { primed_ = false; }
+  /// \brief New parameters from the next sample on; the state is kept (no jump).
+  void set_options(const OneEuroOptions& o) { o_ = o; }
+  const OneEuroOptions& options() const { return o_; }
 
   /// \brief Filters \p x observed \p dt_s seconds after the previous sample;
   /// \p speed_scale divides the speed (e.g. the eye distance, to make beta scale-free).

@@ -69,6 +69,13 @@ class Tracker {
   FaceState process(const cv::Mat& gray, TimestampNs t);
 
   bool needs_detection() const { return !tracking_; }
+  /// \brief Changes the landmark smoothing live (the daemon's `set smoothing`); the
+  /// filter keeps its state, so the face does not jump.
+  void set_point_smoothing(const OneEuroOptions& o) {
+    options_.point_smoothing = o;
+    point_filter_.set_options(o);
+  }
+  const TrackerOptions& options() const { return options_; }
   /// \brief Forgets the face (next frame needs detection).
   void reset();
   /// \brief The last confident face box (detector convention), if any.

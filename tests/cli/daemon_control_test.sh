@@ -58,6 +58,14 @@ ctl set alpha 0.25 >/dev/null
 check "set/get a live setting" test "$(ctl get alpha)" = 0.25
 ctl set alpha 7 2>"$T/err"
 check "an out-of-range value is refused with the range" grep -q "from 0 to 1" "$T/err"
+ctl set smoothing 0.5 >/dev/null
+check "set/get smoothing live" test "$(ctl get smoothing)" = 0.5
+ctl set background '#00b140' >/dev/null
+check "set/get background live" test "$(ctl get background)" = '#00b140'
+ctl set background "$T/missing.png" 2>"$T/err"
+check "a missing background image: exit 1" test $? = 1
+check "a missing background image is named; the old background stays" \
+  sh -c "grep -q missing.png '$T/err' && [ \"\$(\"$GUISECTL\" get background)\" = '#00b140' ]"
 ctl get colour 2>"$T/err"
 check "an unknown key lists the live keys" grep -q "live settings: alpha" "$T/err"
 ctl reload >/dev/null

@@ -1,5 +1,7 @@
 #include "pipeline/pipeline.hpp"
 
+#include <cstdio>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -52,6 +54,59 @@ TEST(Pipeline, FailedAvatarSwitchKeepsTheCurrentAvatar) {
   EXPECT_EQ(cv::norm((*p)->neutral().value().pixels(), before, cv::NORM_INF), 0);
   EXPECT_TRUE((*p)->use_avatar("cartoon").ok());
   EXPECT_EQ((*p)->avatar_name(), "cartoon");
+}
+
+// Total landmark motion over the clip with the given smoothing (live-set after creation).
+double landmark_travel(float min_cutoff_hz, float beta) {
+  Settings s;
+  s.output = {320, 240, 30, PixelFormat::kI420};
+  auto p = Pipeline::create(s);
+  EXPECT_TRUE(p.ok());
+  EXPECT_TRUE((*p)->set_smoothing(min_cutoff_hz, beta).ok());
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  EXPECT_TRUE(src.ok());
+  double travel = 0;
+  track::Shape2D last;
+  bool have = false;
+  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
+    EXPECT_TRUE((*p)->process(*cam).ok());
+    const auto& f = (*p)->face();
+    if (!f.ok) { have = false; continue; }
+    if (have) travel += (f.points - last).rowwise().norm().mean();
+    last = f.points;
+    have = true;
+  }
+  return travel;
+}
+
+TEST(Pipeline, SmoothingIsALiveSetting) {
+  Settings s;
+  s.output = {64, 64, 30, PixelFormat::kI420};
+  auto p = Pipeline::create(s);
+  ASSERT_TRUE(p.ok());
+  EXPECT_FALSE((*p)->set_smoothing(0.f, 8.f).ok());
+  EXPECT_FALSE((*p)->set_smoothing(1.f, -1.f).ok());
+  s.smoothing_hz = -1.f;
+  EXPECT_FALSE(Pipeline::create(s).ok());
+  // A much lower cutoff and no speed term: the landmarks travel clearly less.
+  const double usual = landmark_travel(1.f, 8.f), heavy = landmark_travel(0.05f, 0.f);
+  std::printf("landmark travel over the clip: default %.1f px, heavy smoothing %.1f px\n", usual, heavy);
+  EXPECT_LT(heavy, 0.7 * usual);
+}
+
+TEST(Pipeline, BackgroundIsALiveSetting) {
+  Settings s;
+  s.output = {320, 240, 30, PixelFormat::kI420};
+  s.avatar = "robot";
+  auto p = Pipeline::create(s);
+  ASSERT_TRUE(p.ok());
+  const cv::Mat before = (*p)->neutral().value().pixels().clone();
+  (*p)->set_background(render::parse_background("#ff0000").value());
+  const cv::Mat red = (*p)->neutral().value().pixels().clone();
+  EXPECT_EQ(red.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 255));
+  EXPECT_EQ(red.at<cv::Vec3b>(239, 319), cv::Vec3b(0, 0, 255));
+  (*p)->set_background(render::parse_background("keep").value());
+  EXPECT_EQ(cv::norm((*p)->neutral().value().pixels(), before, cv::NORM_INF), 0);
 }
 
 TEST(Pipeline, RefusesOddOutputSizes) {
