@@ -37,10 +37,12 @@ void shape_centre_radius(const Shape2D& s, Eigen::Vector2f& centre, float& radiu
 /// \brief The detector-convention box for shape \p s.
 cv::Rect2f box_from_shape(const Shape2D& s, const BoxRelation& rel = default_box_relation());
 
-/// \brief dlib's 68-point shape predictor (ensemble of regression trees).
+/// \brief dlib's 68-point shape predictor (ensemble of regression trees), evaluated from a
+/// compact copy: int16 leaves (33 MB in memory instead of 95 MB, half the memory traffic
+/// per fit), bilinear feature sampling, sub-pixel output (docs/tracking.md).
 ///
-/// Loaded once (95 MB); fit() is const and reentrant, so one Aligner may be shared by
-/// threads. Move-only.
+/// Loaded once from dlib's file; fit() is const and reentrant, so one Aligner may be
+/// shared by threads. Move-only.
 class Aligner {
  public:
   /// \brief Loads the model; a missing or corrupt file gives an Error naming the path and
@@ -53,8 +55,8 @@ class Aligner {
   /// \brief Fits the 68 points in \p gray (CV_8UC1) starting from \p box (detector
   /// convention, pixels of \p gray; may extend past the border).
   ///
-  /// The face is resampled so the box is kCanonicalSide pixels wide before the fit
-  /// (dlib returns whole pixels, which is coarse on small faces). With \p mirror_average
+  /// The face is resampled so the box is kCanonicalSide pixels wide before the fit (the
+  /// scale the model works best at; small faces are upsampled). With \p mirror_average
   /// the mirrored face is fitted too and the two shapes averaged: about 2x the time,
   /// less error (used when acquiring a face).
   Shape2D fit(const cv::Mat& gray, const cv::Rect2f& box, bool mirror_average = false) const;

@@ -1,11 +1,15 @@
 #include "track/aligner.hpp"
 
+#include <algorithm>
 #include <cstdio>
 
 #include <Eigen/Dense>
+#include <dlib/image_processing/shape_predictor.h>
+#include <dlib/serialize.h>
 #include <gtest/gtest.h>
 
 #include "track/detector.hpp"
+#include "track/dlib_view.hpp"
 #include "track/pts.hpp"
 #include "track_support.hpp"
 
@@ -13,14 +17,14 @@ namespace guise::track {
 namespace {
 
 constexpr float kRelationTolerance = 0.03f;  // of the landmark radius
-// Issue 3's bars. takeo meets its bar; einstein (0.067 measured, the same as plain dlib)
-// and so the mean (0.051) do not: RegressionBounds guards what is achieved and
+// Issue 3's bars. takeo meets its bar; einstein (0.061 measured; plain dlib 0.067-0.073)
+// and so the mean (0.048) do not: RegressionBounds guards what is achieved and
 // DISABLED_IssueBars keeps the target runnable (--gtest_also_run_disabled_tests).
 constexpr float kEinsteinMaxNme = 0.05f;
 constexpr float kTakeoMaxNme = 0.05f;
 constexpr float kMeanMaxNme = 0.045f;
-constexpr float kEinsteinRegressionNme = 0.070f;
-constexpr float kMeanRegressionNme = 0.053f;
+constexpr float kEinsteinRegressionNme = 0.065f;
+constexpr float kMeanRegressionNme = 0.050f;
 constexpr float kBreakingbadRegressionNme = 0.045f;
 
 std::shared_ptr<const Aligner> aligner() {
@@ -67,6 +71,39 @@ TEST(BoxRelation, MatchesRegistryData) {
   EXPECT_NEAR(rel.dx, mean.x(), kRelationTolerance);
   EXPECT_NEAR(rel.dy, mean.y(), kRelationTolerance);
   EXPECT_NEAR(rel.side, mean.z(), kRelationTolerance);
+}
+
+// The compact evaluation of dlib's model against dlib's own (which samples the nearest
+// pixel and rounds the result to whole pixels): the same model, so the same faces.
+constexpr float kMaxMeanDeviationIod = 0.03f;
+constexpr float kMaxFrameDeviationIod = 0.08f;
+
+TEST(Aligner, CompactModelAgreesWithDlibsOwnEvaluation) {
+  dlib::shape_predictor reference;
+  dlib::deserialize(kDefaultPredictorPath) >> reference;
+  Detector det;
+  double sum = 0, worst = 0;
+  int n = 0;
+  for (const cv::Mat& g : test::carphone_gray()) {
+    const auto boxes = det.detect(g);
+    if (boxes.empty()) continue;
+    const cv::Rect b = boxes.front();
+    const Shape2D ours = aligner()->fit(g, cv::Rect2f(b));
+    const detail::GrayView view(g);
+    const auto d = reference(view, dlib::rectangle(b.x, b.y, b.x + b.width - 1, b.y + b.height - 1));
+    Shape2D theirs;
+    for (int i = 0; i < kNumPoints; ++i) theirs.row(i) << d.part(i).x(), d.part(i).y();
+    const float iod = (theirs.row(45) - theirs.row(36)).norm();
+    const double dev = (ours - theirs).rowwise().norm().mean() / iod;
+    sum += dev;
+    worst = std::max(worst, dev);
+    ++n;
+  }
+  ASSERT_GT(n, 100);
+  std::printf("compact model vs dlib over %d frames: mean %.4f, worst %.4f eye distances\n", n,
+              sum / n, worst);
+  EXPECT_LT(sum / n, kMaxMeanDeviationIod);
+  EXPECT_LT(worst, kMaxFrameDeviationIod);
 }
 
 struct NmeCase { const char* image; const char* pts; };
