@@ -1,4 +1,5 @@
 // guisectl replay INPUT --avatar AVATAR --out OUT.y4m [--size WxH] [--framing F]
+//                 [--background B]
 // The daemon's pipeline, offline: one output frame per input frame, no pacing, deterministic.
 #include <unistd.h>
 
@@ -23,6 +24,7 @@ struct ReplayArgs {
   std::string out;
   std::string size = "1280x720";
   std::string framing = "portrait";
+  std::string background = "keep";
   int fps = 30;
   bool quiet = false;
 };
@@ -42,7 +44,13 @@ int run_replay(const ReplayArgs& a) {
     return report(make_error(Errc::kInvalidArgument,
                              fmt::format("--framing {}: use portrait, letterbox or keep", a.framing)));
   }
+  auto background = render::parse_background(a.background);
+  if (!background) {
+    return report(make_error(background.error().code,
+                             fmt::format("--background: {}", background.error().message)));
+  }
   pipeline::Settings settings;
+  settings.background_override = std::move(*background);
   settings.output = {std::stoi(m[1]), std::stoi(m[2]), a.fps, PixelFormat::kI420};
   settings.framing = *framing;
   settings.avatar = a.avatar;
@@ -92,6 +100,9 @@ void add_replay(CLI::App& app, int& exit_code) {
   cmd->add_option("-o,--out", args->out, "output .y4m file")->required();
   cmd->add_option("--size", args->size, "output WIDTHxHEIGHT (even)")->capture_default_str();
   cmd->add_option("--framing", args->framing, "portrait | letterbox | keep")->capture_default_str();
+  cmd->add_option("--background", args->background,
+                  "keep (the avatar's own) | #rrggbb | an image path: behind the head")
+      ->capture_default_str();
   cmd->add_option("--fps", args->fps, "frame rate written in the y4m header")->capture_default_str();
   cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
   cmd->callback([args, &exit_code] { exit_code = run_replay(*args); });
