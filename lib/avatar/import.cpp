@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "avatar/annotation.hpp"
 #include "avatar/package.hpp"
 #include "track/detector.hpp"
 
@@ -88,10 +89,15 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
   const Canvas c = make_canvas(bgr, o);
   const std::vector<cv::Rect> boxes = detect(c, o);
   if (boxes.empty()) {
+    // `guisectl annotate` saves into the same avatar folder as the import, under the image's
+    // stem unless told otherwise.
+    const std::string use =
+        o.name.empty() ? std::string()
+                       : fmt::format(" --name {}`, then `guisectl avatar use {}", o.name, o.name);
     return make_error(Errc::kNotFound,
                       fmt::format("{}: no face found; for a drawing, a mask or a face the detector "
-                                  "misses, place the 68 points by hand with `guisectl annotate {}`",
-                                  origin, origin));
+                                  "misses, place the 68 points by hand with `guisectl annotate {}{}`",
+                                  origin, origin, use));
   }
   const int k = o.face_index < 0 ? 0 : o.face_index;
   if (k >= static_cast<int>(boxes.size())) {
@@ -119,16 +125,7 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
                       fmt::format("{}: the face found gives an unusable annotation ({}); annotate "
                                   "it with `guisectl annotate {}`", origin, ok.error().message, origin));
   }
-  // Pupils at the eye centres, iris radius from the eye width (a typical iris is about
-  // 40% of the corner distance across).
-  for (int e = 0; e < 2; ++e) {
-    const int b = 36 + 6 * e;
-    cv::Point2f ctr(0, 0);
-    for (int i = b; i < b + 6; ++i) ctr += cv::Point2f(a.landmarks(i, 0), a.landmarks(i, 1));
-    ctr *= 1.f / 6.f;
-    const float width = (a.landmarks.row(b + 3) - a.landmarks.row(b)).norm();
-    a.pupils[e] = {ctr, std::max(1.f, 0.2f * width)};
-  }
+  a.pupils = pupils_from_eyes(a.landmarks);
   a.has_pupils = true;
   return a;
 }

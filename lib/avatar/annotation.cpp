@@ -1,0 +1,430 @@
+#include "avatar/annotation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+
+#include "avatar/import.hpp"
+#include "avatar/package.hpp"
+#include "track/shape_model.hpp"
+#include "track/tracker.hpp"
+
+namespace guise::avatar {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Undo history kept; a state is 68 points and two pupils (under 1 KiB).
+constexpr size_t kMaxUndo = 1000;
+// Pupil radius as a fraction of the eye's corner distance (import_avatar's choice).
+constexpr float kPupilEyeFraction = 0.2f;
+
+cv::Point2f clamp_into(cv::Point2f p, cv::Size s) {
+  return {std::clamp(p.x, 0.f, static_cast<float>(s.width - 1)),
+          std::clamp(p.y, 0.f, static_cast<float>(s.height - 1))};
+}
+
+bool inside(cv::Point2f p, cv::Size s) {
+  return p.x >= 0.f && p.y >= 0.f && p.x <= s.width - 1.f && p.y <= s.height - 1.f;
+}
+
+cv::Point2f eye_centre(const Landmarks& l, int eye) {
+  cv::Point2f c(0, 0);
+  for (int i = 36 + 6 * eye; i < 42 + 6 * eye; ++i) c += cv::Point2f(l(i, 0), l(i, 1));
+  return c * (1.f / 6.f);
+}
+
+bool same_path(const fs::path& a, const fs::path& b) {
+  if (a.empty() || b.empty()) return false;
+  std::error_code ec1, ec2;
+  const fs::path ca = fs::weakly_canonical(fs::absolute(a), ec1);
+  const fs::path cb = fs::weakly_canonical(fs::absolute(b), ec2);
+  return !ec1 && !ec2 && ca == cb;
+}
+
+}  // namespace
+
+PointGroup group_of(int i) {
+  if (i < 17) return PointGroup::kJaw;
+  if (i < 22) return PointGroup::kRightBrow;
+  if (i < 27) return PointGroup::kLeftBrow;
+  if (i < 36) return PointGroup::kNose;
+  if (i < 42) return PointGroup::kRightEye;
+  if (i < 48) return PointGroup::kLeftEye;
+  return PointGroup::kMouth;
+}
+
+std::pair<int, int> group_range(PointGroup g) {
+  switch (g) {
+    case PointGroup::kJaw: return {0, 17};
+    case PointGroup::kRightBrow: return {17, 22};
+    case PointGroup::kLeftBrow: return {22, 27};
+    case PointGroup::kNose: return {27, 36};
+    case PointGroup::kRightEye: return {36, 42};
+    case PointGroup::kLeftEye: return {42, 48};
+    case PointGroup::kMouth: return {48, 68};
+  }
+  return {0, 0};
+}
+
+const char* group_name(PointGroup g) {
+  switch (g) {
+    case PointGroup::kJaw: return "jaw";
+    case PointGroup::kRightBrow: return "right brow";
+    case PointGroup::kLeftBrow: return "left brow";
+    case PointGroup::kNose: return "nose";
+    case PointGroup::kRightEye: return "right eye";
+    case PointGroup::kLeftEye: return "left eye";
+    case PointGroup::kMouth: return "mouth";
+  }
+  return "?";
+}
+
+std::array<Pupil, 2> pupils_from_eyes(const Landmarks& l) {
+  std::array<Pupil, 2> p;
+  for (int e = 0; e < 2; ++e) {
+    const int b = 36 + 6 * e;
+    const float width = (l.row(b + 3) - l.row(b)).norm();
+    p[e] = {eye_centre(l, e), std::max(1.f, kPupilEyeFraction * width)};
+  }
+  return p;
+}
+
+Result<Landmarks> frontal_template(const fs::path& model_dir) {
+  const fs::path dir = model_dir.empty() ? track::default_model_dir() : model_dir;
+  auto model = track::load_shape_model(dir / "shape_model.txt");
+  if (!model) return model.error();
+  // Weak perspective, frontal pose: the projection is the mean's x and y.
+  return Landmarks(model->mean.leftCols<2>());
+}
+
+Landmarks place_template(const Landmarks& tmpl, cv::Size size, const std::optional<cv::Rect2f>& box,
+                         float face_fraction) {
+  const Eigen::RowVector2f lo = tmpl.colwise().minCoeff(), hi = tmpl.colwise().maxCoeff();
+  const Eigen::RowVector2f extent = (hi - lo).cwiseMax(1e-6f);
+  const Eigen::RowVector2f centre = 0.5f * (lo + hi);
+  float scale;
+  Eigen::RowVector2f target;
+  if (box) {
+    scale = std::min(box->width / extent.x(), box->height / extent.y());
+    target = {box->x + 0.5f * box->width, box->y + 0.5f * box->height};
+  } else {
+    const float side = face_fraction * static_cast<float>(std::min(size.width, size.height));
+    scale = side / extent.maxCoeff();
+    target = {0.5f * (size.width - 1), 0.5f * (size.height - 1)};
+  }
+  Landmarks out;
+  for (int i = 0; i < 68; ++i) {
+    const Eigen::RowVector2f p = (tmpl.row(i) - centre) * scale + target;
+    const cv::Point2f c = clamp_into({p.x(), p.y()}, size);
+    out(i, 0) = c.x;
+    out(i, 1) = c.y;
+  }
+  return out;
+}
+
+Result<Placement> initial_placement(const cv::Mat& bgr, const Landmarks& tmpl,
+                                    const track::Aligner* aligner,
+                                    const std::optional<cv::Rect2f>& box) {
+  if (bgr.empty() || bgr.type() != CV_8UC3) {
+    return make_error(Errc::kInvalidArgument, "annotate: not an 8-bit colour image");
+  }
+  Placement p;
+  if (box) {
+    const cv::Rect2f whole(0, 0, static_cast<float>(bgr.cols), static_cast<float>(bgr.rows));
+    if (box->width < 2 || box->height < 2 || (*box & whole).area() < 0.99f * box->area()) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("--box {},{},{},{}: must lie inside the {}x{} image and be at "
+                                    "least 2x2 pixels", box->x, box->y, box->width, box->height,
+                                    bgr.cols, bgr.rows));
+    }
+    p.landmarks = place_template(tmpl, bgr.size(), box);
+    p.source = PlacementSource::kBox;
+    p.note = "template fitted to the given box";
+  } else {
+    std::string why = "no face detector";
+    if (aligner) {
+      auto a = annotate_image(bgr, {}, *aligner, "image");
+      if (a) {
+        p.landmarks = a->landmarks;
+        p.pupils = a->pupils;
+        p.source = PlacementSource::kFace;
+        p.note = "68 points from the face tracker";
+        return p;
+      }
+      why = a.error().code == Errc::kNotFound ? "no face found" : a.error().message;
+    }
+    p.landmarks = place_template(tmpl, bgr.size());
+    p.source = PlacementSource::kTemplate;
+    p.note = fmt::format("{}: mean face template centred, drag the points onto the face", why);
+  }
+  p.pupils = pupils_from_eyes(p.landmarks);
+  return p;
+}
+
+cv::Point2f View::to_screen(cv::Point2f image) const {
+  return (image + cv::Point2f(0.5f, 0.5f)) * zoom + offset;
+}
+
+cv::Point2f View::to_image(cv::Point2f screen) const {
+  return (screen - offset) * (1.f / zoom) - cv::Point2f(0.5f, 0.5f);
+}
+
+View View::fit(cv::Size image, cv::Size window, float max_zoom) {
+  View v;
+  if (image.width <= 0 || image.height <= 0 || window.width <= 0 || window.height <= 0) return v;
+  v.zoom = std::min({max_zoom, static_cast<float>(window.width) / image.width,
+                     static_cast<float>(window.height) / image.height});
+  v.zoom = std::clamp(v.zoom, kMinZoom, kMaxZoom);
+  v.offset = {0.5f * (window.width - v.zoom * image.width),
+              0.5f * (window.height - v.zoom * image.height)};
+  return v;
+}
+
+void View::zoom_about(cv::Point2f screen, float factor) {
+  const cv::Point2f anchor = to_image(screen);
+  zoom = std::clamp(zoom * factor, kMinZoom, kMaxZoom);
+  offset += screen - to_screen(anchor);
+}
+
+bool Annotation::State::operator==(const State& o) const {
+  if (landmarks != o.landmarks) return false;
+  for (int e = 0; e < 2; ++e) {
+    if (pupils[e].centre != o.pupils[e].centre || pupils[e].radius != o.pupils[e].radius) return false;
+  }
+  return true;
+}
+
+Annotation::Annotation(Avatar a, fs::path source) : avatar_(std::move(a)), own_package_(std::move(source)) {
+  if (!avatar_.has_pupils) {
+    avatar_.pupils = pupils_from_eyes(avatar_.landmarks);
+    avatar_.has_pupils = true;
+  }
+  // Unsaved changes are the user's edits: the starting placement is not one.
+  saved_ = state();
+}
+
+Result<Annotation> Annotation::create(Avatar avatar, fs::path source_package) {
+  if (avatar.image.empty() || avatar.image.type() != CV_8UC3) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("avatar '{}': no 8-bit colour image to annotate", avatar.name));
+  }
+  return Annotation(std::move(avatar), std::move(source_package));
+}
+
+cv::Point2f Annotation::point(int i) const { return {avatar_.landmarks(i, 0), avatar_.landmarks(i, 1)}; }
+
+int Annotation::hit_test(cv::Point2f screen, const View& view, float radius_px) const {
+  int best = -1;
+  float best_d2 = radius_px * radius_px;
+  for (int i = 0; i < 68; ++i) {
+    const cv::Point2f d = view.to_screen(point(i)) - screen;
+    const float d2 = d.dot(d);
+    if (d2 <= best_d2 && (best < 0 || d2 < best_d2)) {
+      best = i;
+      best_d2 = d2;
+    }
+  }
+  return best;
+}
+
+int Annotation::pupil_hit_test(cv::Point2f screen, const View& view, float radius_px) const {
+  int best = -1;
+  float best_d = std::numeric_limits<float>::max();
+  for (int e = 0; e < 2; ++e) {
+    const cv::Point2f d = view.to_screen(avatar_.pupils[e].centre) - screen;
+    const float dist = std::sqrt(d.dot(d));
+    if (dist <= std::max(radius_px, avatar_.pupils[e].radius * view.zoom) && dist < best_d) {
+      best = e;
+      best_d = dist;
+    }
+  }
+  return best;
+}
+
+int Annotation::nearest_eye(cv::Point2f image) const {
+  const cv::Point2f d0 = eye_centre(avatar_.landmarks, 0) - image;
+  const cv::Point2f d1 = eye_centre(avatar_.landmarks, 1) - image;
+  return d1.dot(d1) < d0.dot(d0) ? 1 : 0;
+}
+
+Annotation::State Annotation::state() const { return {avatar_.landmarks, avatar_.pupils}; }
+
+void Annotation::restore(const State& s) {
+  avatar_.landmarks = s.landmarks;
+  avatar_.pupils = s.pupils;
+}
+
+void Annotation::record(const std::string& tag) {
+  if (!tag.empty() && tag == last_tag_ && !undo_.empty()) return;
+  undo_.push_back(state());
+  if (undo_.size() > kMaxUndo) undo_.erase(undo_.begin());
+  redo_.clear();
+  last_tag_ = tag;
+}
+
+void Annotation::move_target(int index, bool group, cv::Point2f delta) {
+  const cv::Size size = image_size();
+  if (!group) {
+    const cv::Point2f p = clamp_into(point(index) + delta, size);
+    avatar_.landmarks(index, 0) = p.x;
+    avatar_.landmarks(index, 1) = p.y;
+    return;
+  }
+  // The group moves rigidly, so the delta is limited to what keeps all of it inside.
+  const auto [b, e] = group_range(group_of(index));
+  const Eigen::RowVector2f lo = avatar_.landmarks.middleRows(b, e - b).colwise().minCoeff();
+  const Eigen::RowVector2f hi = avatar_.landmarks.middleRows(b, e - b).colwise().maxCoeff();
+  const float dx = std::clamp(delta.x, -lo.x(), std::max(0.f, size.width - 1.f - hi.x()));
+  const float dy = std::clamp(delta.y, -lo.y(), std::max(0.f, size.height - 1.f - hi.y()));
+  for (int i = b; i < e; ++i) {
+    avatar_.landmarks(i, 0) += dx;
+    avatar_.landmarks(i, 1) += dy;
+  }
+  const PointGroup g = group_of(index);
+  if (g == PointGroup::kRightEye || g == PointGroup::kLeftEye) {
+    Pupil& p = avatar_.pupils[g == PointGroup::kRightEye ? 0 : 1];
+    p.centre = clamp_into(p.centre + cv::Point2f(dx, dy), size);
+  }
+}
+
+void Annotation::begin_drag(int index, cv::Point2f grab, bool group) {
+  if (index < 0 || index >= 68) return;
+  drag_ = Drag{index, group, point(index) - grab, state()};
+  last_tag_.clear();
+}
+
+void Annotation::drag_to(cv::Point2f to) {
+  if (!drag_) return;
+  // From the state at the grab, so clamping at a border does not accumulate.
+  restore(drag_->before);
+  move_target(drag_->index, drag_->group, to + drag_->grab_offset - point(drag_->index));
+}
+
+void Annotation::end_drag() {
+  if (!drag_) return;
+  const State before = drag_->before;
+  drag_.reset();
+  if (state() == before) return;
+  const State after = state();
+  restore(before);
+  record("");
+  restore(after);
+}
+
+void Annotation::nudge(int index, cv::Point2f delta, bool group) {
+  if (index < 0 || index >= 68) return;
+  record(fmt::format("nudge {} {}", index, group));
+  move_target(index, group, delta);
+}
+
+void Annotation::set_point(int index, cv::Point2f p) {
+  if (index < 0 || index >= 68) return;
+  record("");
+  avatar_.landmarks(index, 0) = p.x;
+  avatar_.landmarks(index, 1) = p.y;
+}
+
+int Annotation::set_pupil(cv::Point2f image) {
+  const int eye = nearest_eye(image);
+  record("");
+  avatar_.pupils[eye].centre = clamp_into(image, image_size());
+  return eye;
+}
+
+void Annotation::set_pupil_radius(int eye, float radius) {
+  if (eye < 0 || eye > 1) return;
+  const float max_r = static_cast<float>(std::max(image_size().width, image_size().height));
+  const float r = std::clamp(radius, kMinPupilRadius, max_r);
+  if (r == avatar_.pupils[eye].radius) return;
+  record(fmt::format("radius {}", eye));
+  avatar_.pupils[eye].radius = r;
+}
+
+bool Annotation::undo() {
+  if (undo_.empty()) return false;
+  redo_.push_back(state());
+  restore(undo_.back());
+  undo_.pop_back();
+  last_tag_.clear();
+  return true;
+}
+
+bool Annotation::redo() {
+  if (redo_.empty()) return false;
+  undo_.push_back(state());
+  restore(redo_.back());
+  redo_.pop_back();
+  last_tag_.clear();
+  return true;
+}
+
+bool Annotation::dirty() const { return !(state() == saved_); }
+
+Result<void> Annotation::validate() const {
+  constexpr const char* kWhat =
+      "; move the points onto the face (every point inside the image) before saving";
+  const cv::Size size = image_size();
+  if (auto ok = validate_landmarks(avatar_.landmarks, size, "/landmarks"); !ok) {
+    return make_error(Errc::kInvalidArgument, ok.error().message + kWhat);
+  }
+  const char* eyes[2] = {"right", "left"};
+  for (int e = 0; e < 2; ++e) {
+    const Pupil& p = avatar_.pupils[e];
+    if (!std::isfinite(p.centre.x) || !std::isfinite(p.centre.y) || !inside(p.centre, size)) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("/pupils/{}/centre: ({}, {}) is not inside the {}x{} image; "
+                                    "right-click the pupil to place it", eyes[e], p.centre.x,
+                                    p.centre.y, size.width, size.height));
+    }
+    if (!std::isfinite(p.radius) || p.radius <= 0 || p.radius > std::max(size.width, size.height)) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("/pupils/{}/radius: {} is not a positive size within the "
+                                    "image; scroll over the pupil to size it", eyes[e], p.radius));
+    }
+  }
+  return {};
+}
+
+Result<void> Annotation::check_target(const fs::path& package_dir, bool force) const {
+  const fs::path dir = package_dir.has_filename() ? package_dir : package_dir.parent_path();
+  const std::string folder = dir.filename().string();
+  if (!valid_package_name(folder)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("package folder '{}' ({}): use letters, digits, '.', '_' or "
+                                  "'-' (at most 64, not starting with '.'); pass another --name "
+                                  "or --out", folder, dir.string()));
+  }
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !force && !same_path(dir, own_package_)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("{} already exists; pass --force to replace it, or choose "
+                                  "another --name or --out", dir.string()));
+  }
+  return {};
+}
+
+Result<fs::path> Annotation::save(const fs::path& package_dir, bool force) {
+  if (auto ok = validate(); !ok) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("not saved: {}", ok.error().message));
+  }
+  if (auto ok = check_target(package_dir, force); !ok) {
+    return make_error(ok.error().code, "not saved: " + ok.error().message);
+  }
+  const fs::path dir = package_dir.has_filename() ? package_dir : package_dir.parent_path();
+  const std::string folder = dir.filename().string();
+  std::error_code ec;
+  const bool exists = fs::exists(dir, ec);
+  fs::path parent = dir.parent_path();
+  if (parent.empty()) parent = ".";
+  auto saved = save_package(avatar_, parent, folder, exists);
+  if (!saved) return make_error(saved.error().code, "not saved: " + saved.error().message);
+  own_package_ = *saved;
+  saved_ = state();
+  return *saved;
+}
+
+}  // namespace guise::avatar
