@@ -144,7 +144,7 @@ Result<Placement> initial_placement(const cv::Mat& bgr, const Landmarks& tmpl,
     p.source = PlacementSource::kBox;
     p.note = "template fitted to the given box";
   } else {
-    std::string why = "no face detector";
+    std::string why = "face detection not used";
     if (aligner) {
       auto a = annotate_image(bgr, {}, *aligner, "image");
       if (a) {

@@ -297,29 +297,34 @@ int run_window(avatar::Editor& editor, cv::Size size, const std::string& title) 
 }
 
 int run_annotate(const AnnotateArgs& a) {
+  // First, so that a missing display is said before seconds of face detection.
+  glfwSetErrorCallback(on_glfw_error);
+  if (!glfwInit()) {
+    return report(make_error(
+        Errc::kUnsupported,
+        fmt::format("cannot open a window ({}): annotate needs a graphical session; run it "
+                    "in a terminal of your X11 desktop (for automated tests only: xvfb-run -a "
+                    "guisectl annotate ...)",
+                    g_glfw_error.empty() ? "glfwInit failed" : g_glfw_error)));
+  }
   auto opened = open_input(a);
-  if (!opened) return report(opened.error());
+  if (!opened) {
+    glfwTerminate();
+    return report(opened.error());
+  }
   const fs::path& target = opened->target;
   // Refused before any work is done in the window, not at the first save.
   if (auto ok = opened->annotation.check_target(target, a.force); !ok) {
-    return report(make_error(ok.error().code,
-                             ok.error().message + fmt::format(" (to edit it: `guisectl annotate {}`)",
-                                                              target.string())));
+    glfwTerminate();
+    std::error_code ec;
+    const std::string edit = fs::exists(target, ec)
+                                 ? fmt::format(" (to edit it: `guisectl annotate {}`)", target.string())
+                                 : std::string();
+    return report(make_error(ok.error().code, ok.error().message + edit));
   }
   std::printf("guisectl annotate: %s; 's' saves to %s\n", opened->note.c_str(), target.c_str());
   std::fflush(stdout);
 
-  glfwSetErrorCallback(on_glfw_error);
-  if (!glfwInit()) {
-    const char* display = std::getenv("DISPLAY");
-    return report(make_error(
-        Errc::kUnsupported,
-        fmt::format("cannot open a window ({}{}): annotate needs a graphical session; run it "
-                    "in a terminal of your X11 desktop (for automated tests only: xvfb-run -a "
-                    "guisectl annotate ...)",
-                    g_glfw_error.empty() ? "glfwInit failed" : g_glfw_error,
-                    display && *display ? "" : "; DISPLAY is not set")));
-  }
   cv::Size max_window(1280, 800);
   if (GLFWmonitor* mon = glfwGetPrimaryMonitor()) {
     if (const GLFWvidmode* mode = glfwGetVideoMode(mon)) {
@@ -341,7 +346,7 @@ void add_annotate(CLI::App& app, int& exit_code) {
   std::string footer = "\nIn the window:\n";
   for (const auto& l : avatar::Editor::key_help()) footer += "  " + l + "\n";
   footer += "\nNeeds a graphical session (X11). Exit status: 0 quit, 64 bad argument or target "
-            "exists, 65 unreadable image, 66 not found, 69 no display.";
+            "exists, 65 unreadable image, 66 not found, 69 no display.\n";
   auto* cmd = app.add_subcommand(
       "annotate", "place an avatar's 68 landmarks and pupils by hand in a window and save it "
                   "as an avatar package (for drawings, masks, non-human faces)");
