@@ -14,7 +14,7 @@ for opt in $("$GUISED" --help | grep -oE -- '--[a-z][a-z-]+' | sort -u); do
   escaped=$(printf '%s' "$opt" | sed 's/-/\\-/g')  # groff writes - as \-
   check "guised.1 documents $opt" grep -qF -- "$escaped" docs/man/guised.1
 done
-for sub in status pause resume reload get set preview calibrate subscribe replay track \
+for sub in status pause resume reload get set preview calibrate subscribe replay track annotate \
            "avatar list" "avatar use" "avatar import" "avatar remove"; do
   # shellcheck disable=SC2086
   check "guisectl $sub --help" sh -c "\"$GUISECTL\" $sub --help | grep -q 'Usage: .*$sub'"
