@@ -73,13 +73,20 @@ const std::vector<std::string>& Editor::key_help() {
 
 Editor::Editor(Annotation annotation, EditorOptions options, cv::Size window)
     : annotation_(std::move(annotation)), options_(std::move(options)), window_(window) {
-  view_ = View::fit(annotation_.image_size(), image_area());
+  view_ = View::fit(annotation_.image_size(), image_area(), kMaxFitZoom);
   status_ = "h: help";
 }
 
 cv::Size Editor::preferred_window(cv::Size image, cv::Size max_window) {
   const cv::Size area(max_window.width, std::max(1, max_window.height - kStatusBarPx));
-  const View v = View::fit(image, area);
+  View v = View::fit(image, area);
+  const int longer = std::max(image.width, image.height);
+  if (v.zoom >= 1.f && longer > 0) {
+    // Whole image pixels per screen pixel keep a small avatar's pixels crisp.
+    const float want = std::clamp(std::floor(static_cast<float>(kMinWindowSide) / longer), 1.f, kMaxFitZoom);
+    v = View::fit(image, area, want);
+    v.zoom = std::max(1.f, std::floor(v.zoom));
+  }
   return {std::max(1, static_cast<int>(std::lround(image.width * v.zoom))),
           std::max(1, static_cast<int>(std::lround(image.height * v.zoom))) + kStatusBarPx};
 }
@@ -102,7 +109,7 @@ std::vector<std::string> Editor::take_messages() {
 bool Editor::on_resize(cv::Size window) {
   if (window == window_ || window.width <= 0 || window.height <= 0) return false;
   window_ = window;
-  if (view_fitted_) view_ = View::fit(annotation_.image_size(), image_area());
+  if (view_fitted_) view_ = View::fit(annotation_.image_size(), image_area(), kMaxFitZoom);
   return true;
 }
 
@@ -231,7 +238,7 @@ bool Editor::on_key(EditorKey key, EditorMods mods) {
     case EditorKey::kM: show_mesh_ = !show_mesh_; break;
     case EditorKey::kN: show_numbers_ = !show_numbers_; break;
     case EditorKey::kF:
-      view_ = View::fit(annotation_.image_size(), image_area());
+      view_ = View::fit(annotation_.image_size(), image_area(), kMaxFitZoom);
       view_fitted_ = true;
       break;
     case EditorKey::kPlus:

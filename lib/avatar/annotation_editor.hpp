@@ -43,9 +43,13 @@ class Editor {
   /// \brief \p window: the window's size in screen pixels (status line included).
   Editor(Annotation annotation, EditorOptions options, cv::Size window);
 
-  /// \brief The window size that shows an image of \p image at zoom 1 (or less, to fit
-  /// \p max_window), status line included.
+  /// \brief The window size that shows \p image whole at an integer zoom, enlarged until its
+  /// longer side reaches kMinWindowSide (small avatars), or at the zoom that fits
+  /// \p max_window (large ones); status line included.
   static cv::Size preferred_window(cv::Size image, cv::Size max_window);
+  static constexpr int kMinWindowSide = 640;
+  /// \brief The largest zoom that fitting the image to the window uses.
+  static constexpr float kMaxFitZoom = 8.f;
 
   bool on_resize(cv::Size window);
   bool on_mouse_move(cv::Point2f screen);

@@ -45,9 +45,19 @@ struct EditorTest : ::testing::Test {
 };
 
 TEST(EditorWindow, PrefersTheImageSizeUnlessTheScreenIsSmaller) {
-  EXPECT_EQ(Editor::preferred_window({320, 240}, {1280, 800}), cv::Size(320, 240 + Editor::kStatusBarPx));
+  // Small avatars at a whole zoom until the longer side reaches kMinWindowSide.
+  EXPECT_EQ(Editor::preferred_window({320, 240}, {1280, 800}), cv::Size(640, 480 + Editor::kStatusBarPx));
+  EXPECT_EQ(Editor::preferred_window({150, 225}, {1280, 800}), cv::Size(300, 450 + Editor::kStatusBarPx));
+  EXPECT_EQ(Editor::preferred_window({700, 500}, {1280, 800}), cv::Size(700, 500 + Editor::kStatusBarPx));
+  EXPECT_EQ(Editor::preferred_window({320, 240}, {400, 300}), cv::Size(320, 240 + Editor::kStatusBarPx));
   const cv::Size big = Editor::preferred_window({4000, 3000}, {1200, 822});
   EXPECT_EQ(big, cv::Size(1067, 800 + Editor::kStatusBarPx));
+}
+
+TEST(EditorWindow, FitsASmallImageToTheWindowEnlarged) {
+  Editor e(make_annotation(), {}, {640, 480 + Editor::kStatusBarPx});
+  EXPECT_FLOAT_EQ(e.view().zoom, 2.f);
+  EXPECT_EQ(e.view().offset, cv::Point2f(0, 0));
 }
 
 TEST_F(EditorTest, FitsTheImageAndDragsAPointByTheMouseMotionOverTheZoom) {

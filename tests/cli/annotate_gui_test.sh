@@ -48,25 +48,28 @@ app_pid=$!
 wait_for 60 grep -q "window open" "$LOG" || { cat "$LOG"; echo "FAIL: no window"; exit 1; }
 check "no face in a drawing: starts from the template" grep -q "no face found: mean face template" "$LOG"
 wid=$(xdotool search --sync --onlyvisible --name "guise annotate - toon" | head -n1)
-check "the window shows the image at zoom 1" sh -c \
-  "xdotool getwindowgeometry $wid | grep -q 'Geometry: 320x262'"
+# A small avatar is shown at a whole zoom: 320x240 at 2, plus the 22 px status line.
+check "the window shows the image at zoom 2" sh -c \
+  "xdotool getwindowgeometry $wid | grep -q 'Geometry: 640x502'"
+ZOOM=2
 
 xdotool mousemove --window "$wid" 2 2
 xdotool key s
 wait_for 30 test -f "$PKG/avatar.json" || { cat "$LOG"; echo "FAIL: 's' saved nothing"; exit 1; }
 cp "$PKG/avatar.json" "$T/first.json"
 read -r x0 y0 < <(point "$T/first.json" 30)
-# Image point p is at window pixel p + 0.5 at zoom 1 (docs/avatar.md): grab the nose tip,
-# drag it by (23, 17) screen pixels in two motions, release, save.
-sx=$(python3 -c "print(round($x0 + 0.5))") sy=$(python3 -c "print(round($y0 + 0.5))")
+# Image point p is at window position (p + 0.5) * zoom (docs/avatar.md): grab the nose
+# tip, drag it by (23, 17) screen pixels in two motions, release, save: it moves by
+# (23, 17) / zoom image pixels.
+sx=$(python3 -c "print(round(($x0 + 0.5) * $ZOOM))") sy=$(python3 -c "print(round(($y0 + 0.5) * $ZOOM))")
 xdotool mousemove --window "$wid" "$sx" "$sy" mousedown 1 \
   mousemove --window "$wid" $((sx + 10)) $((sy + 8)) \
   mousemove --window "$wid" $((sx + 23)) $((sy + 17)) mouseup 1
 xdotool key s
 wait_for 30 sh -c "! cmp -s '$PKG/avatar.json' '$T/first.json'" || { cat "$LOG"; echo "FAIL: second save"; }
 read -r x1 y1 < <(point "$PKG/avatar.json" 30)
-check "point 30 moved by the drag (23, 17): ($x0, $y0) -> ($x1, $y1)" python3 -c \
-  "import sys; sys.exit(0 if abs($x1 - $x0 - 23) < 0.01 and abs($y1 - $y0 - 17) < 0.01 else 1)"
+check "point 30 moved by the drag (23, 17) / $ZOOM: ($x0, $y0) -> ($x1, $y1)" python3 -c \
+  "import sys; sys.exit(0 if abs($x1 - $x0 - 23 / $ZOOM) < 0.01 and abs($y1 - $y0 - 17 / $ZOOM) < 0.01 else 1)"
 check "the other 67 points did not move" python3 -c '
 import json, sys
 a = json.load(open(sys.argv[1]))["landmarks"]; b = json.load(open(sys.argv[2]))["landmarks"]
@@ -77,7 +80,7 @@ check "the second save replaced its own package (no --force needed)" test "$(gre
 # An unsaved change: the first q refuses, the second quits without saving.
 cp "$PKG/avatar.json" "$T/second.json"
 read -r ex ey < <(point "$T/second.json" 8)
-ex=$(python3 -c "print(round($ex + 0.5))") ey=$(python3 -c "print(round($ey + 0.5))")
+ex=$(python3 -c "print(round(($ex + 0.5) * $ZOOM))") ey=$(python3 -c "print(round(($ey + 0.5) * $ZOOM))")
 xdotool mousemove --window "$wid" "$ex" "$ey" mousedown 1 mousemove --window "$wid" "$ex" $((ey - 9)) mouseup 1
 xdotool key q
 wait_for 30 grep -q "unsaved changes: press q again" "$LOG"
@@ -95,10 +98,11 @@ check "... and says so" grep -q "already exists; pass --force" <<<"$out"
 check "... and how to edit it" grep -q "guisectl annotate $PKG" <<<"$out"
 
 # Editing it by name opens the package; q quits at once without changes.
-"$GUISECTL" annotate toon >"$LOG" 2>&1 &
+LOG2=$T/edit.log  # a fresh file: the redirection of a background job happens later
+"$GUISECTL" annotate toon >"$LOG2" 2>&1 &
 app_pid=$!
-wait_for 60 grep -q "window open" "$LOG" || { cat "$LOG"; echo "FAIL: no window for the package"; exit 1; }
-check "a user avatar's name opens its package" grep -q "editing $PKG" "$LOG"
+wait_for 60 grep -q "window open" "$LOG2" || { cat "$LOG2"; echo "FAIL: no window for the package"; exit 1; }
+check "a user avatar's name opens its package" grep -q "editing $PKG" "$LOG2"
 wid=$(xdotool search --sync --onlyvisible --name "guise annotate - toon" | head -n1)
 xdotool mousemove --window "$wid" 2 2 key q
 wait_for 30 stopped

@@ -94,7 +94,8 @@ Result<Opened> open_input(const AnnotateArgs& a) {
                                                   "BMP expected)", a.input));
   }
   const std::string name = a.name.empty() ? fs::path(a.input).stem().string() : a.name;
-  if (!avatar::valid_package_name(name) || is_builtin(name)) {
+  // The name is the package folder's only when --out does not give the folder.
+  if (a.out.empty() ? (!avatar::valid_package_name(name) || is_builtin(name)) : name.empty()) {
     return make_error(Errc::kInvalidArgument,
                       fmt::format("avatar name '{}': use letters, digits, '.', '_' or '-' (at most "
                                   "64, not starting with '.', not a built-in avatar's name); pass "
@@ -154,8 +155,8 @@ avatar::EditorMods mods_now(GLFWwindow* w) {
 
 Window& state(GLFWwindow* w) { return *static_cast<Window*>(glfwGetWindowUserPointer(w)); }
 
-// Printable keys come through the character callback (so they follow the keyboard
-// layout); named keys and Ctrl combinations through the key callback.
+// Printable keys (keypad + and - included) come through the character callback, so they
+// follow the keyboard layout; named keys and Ctrl combinations through the key callback.
 void on_key(GLFWwindow* w, int key, int, int action, int mods) {
   if (action == GLFW_RELEASE) return;
   const avatar::EditorMods m = mods_of(mods);
@@ -167,8 +168,6 @@ void on_key(GLFWwindow* w, int key, int, int action, int mods) {
     case GLFW_KEY_RIGHT: k = EditorKey::kRight; break;
     case GLFW_KEY_UP: k = EditorKey::kUp; break;
     case GLFW_KEY_DOWN: k = EditorKey::kDown; break;
-    case GLFW_KEY_KP_ADD: k = EditorKey::kPlus; break;
-    case GLFW_KEY_KP_SUBTRACT: k = EditorKey::kMinus; break;
     default:
       if (m.ctrl && key == GLFW_KEY_S) k = EditorKey::kS;
       if (m.ctrl && key == GLFW_KEY_Z) k = EditorKey::kZ;
