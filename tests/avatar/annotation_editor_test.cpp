@@ -44,7 +44,7 @@ struct EditorTest : ::testing::Test {
   }
 };
 
-TEST(EditorWindow, PrefersTheImageSizeUnlessTheScreenIsSmaller) {
+TEST(EditorWindow, PrefersAWholeZoomThatFitsTheScreen) {
   // Small avatars at a whole zoom until the longer side reaches kMinWindowSide.
   EXPECT_EQ(Editor::preferred_window({320, 240}, {1280, 800}), cv::Size(640, 480 + Editor::kStatusBarPx));
   EXPECT_EQ(Editor::preferred_window({150, 225}, {1280, 800}), cv::Size(300, 450 + Editor::kStatusBarPx));
