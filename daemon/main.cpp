@@ -19,6 +19,7 @@
 #include "config/config.hpp"
 #include "control.hpp"
 #include "avatar/load.hpp"
+#include "ipc/activation.hpp"
 #include "ipc/server.hpp"
 #include "core/log.hpp"
 #include "engine.hpp"
@@ -108,6 +109,10 @@ int main(int argc, char** argv) {
   }
   guise::setup_logging(log_level.value_or("info"));
 
+  // Taken before anything else runs, so the descriptors and LISTEN_* never leak further.
+  auto inherited = guise::ipc::take_activation_socket();
+  if (!inherited) return fail(inherited.error());
+
   std::filesystem::path loaded_from;
   std::optional<std::filesystem::path> explicit_config;
   if (config_path) explicit_config = *config_path;
@@ -155,18 +160,38 @@ int main(int argc, char** argv) {
                                          : std::filesystem::path(cfg.daemon.socket);
   guise::ipc::Handler handler;  // set once the engine exists
   std::mutex handler_mutex;
-  auto server = guise::ipc::Server::create(
-      socket_path,
-      [&](const guise::ipc::Request& r) -> guise::Result<nlohmann::json> {
-        std::lock_guard lock(handler_mutex);
-        if (!handler) return guise::make_error(Errc::kBusy, "guised is starting");
-        return handler(r);
-      },
-      GUISE_VERSION);
+  auto serve = [&](const guise::ipc::Request& r) -> guise::Result<nlohmann::json> {
+    std::lock_guard lock(handler_mutex);
+    if (!handler) return guise::make_error(Errc::kBusy, "guised is starting");
+    return handler(r);
+  };
+  // A socket systemd passed wins over --socket and [daemon] socket: the socket unit is what
+  // clients were pointed at, and binding another path would leave them queued unanswered.
+  auto server = *inherited
+                    ? guise::ipc::Server::adopt(std::move(**inherited), serve, GUISE_VERSION)
+                    : guise::ipc::Server::create(socket_path, serve, GUISE_VERSION);
   if (!server) return fail(server.error());
+  if ((*server)->adopted() && (socket || !cfg.daemon.socket.empty()) &&
+      socket_path != (*server)->path()) {
+    spdlog::warn("control: {} {} is ignored: serving {}, the socket systemd passed "
+                 "(LISTEN_FDS), instead; change ListenStream= in guised.socket to move it",
+                 socket ? "--socket" : "[daemon] socket =", socket_path.string(),
+                 (*server)->path().string());
+  }
 
+  // Served from here on, while the engine opens the camera and loads models: a client that
+  // connects now (with socket activation, the one guised was started for) gets its greeting
+  // and "busy: guised is starting" instead of waiting out its timeout.
+  std::thread control([&] { (*server)->run(); });
+  auto stop_control = [&] {
+    (*server)->stop();
+    control.join();
+  };
   auto engine = guise::daemon::Engine::create({cfg, source, sinks, frames});
-  if (!engine) return fail(engine.error());
+  if (!engine) {
+    stop_control();
+    return fail(engine.error());
+  }
 
   // Reload, from SIGHUP or the `reload` command: a bad file keeps the running config.
   std::mutex reload_mutex;
@@ -191,8 +216,8 @@ int main(int argc, char** argv) {
     std::lock_guard lock(handler_mutex);
     handler = guise::daemon::make_control_handler(**engine, avatar_dir, reload);
   }
-  std::thread control([&] { (*server)->run(); });
-  spdlog::info("control: {}", socket_path.string());
+  spdlog::info("control: {}{}", (*server)->path().empty() ? "(unnamed socket)" : (*server)->path().string(),
+               (*server)->adopted() ? " (passed by systemd socket activation)" : "");
   (*engine)->start();
 
   bool notified_ready = false;
@@ -219,8 +244,7 @@ int main(int argc, char** argv) {
   }
   (*engine)->request_stop();
   (*engine)->join();
-  (*server)->stop();
-  control.join();
+  stop_control();
   {
     std::lock_guard lock(handler_mutex);
     handler = nullptr;

@@ -15,6 +15,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "ipc/activation.hpp"
+
 namespace guise::ipc {
 namespace {
 
@@ -42,9 +44,10 @@ std::filesystem::path default_socket_path() {
   return std::filesystem::path(fmt::format("/run/user/{}", getuid())) / "guise/control.sock";
 }
 
-Server::Server(std::filesystem::path path, io::UniqueFd listen_fd, io::UniqueFd wake_fd,
-               Handler handler, std::string version, ServerLimits limits)
+Server::Server(std::filesystem::path path, bool owns_path, io::UniqueFd listen_fd,
+               io::UniqueFd wake_fd, Handler handler, std::string version, ServerLimits limits)
     : path_(std::move(path)),
+      owns_path_(owns_path),
       listen_fd_(std::move(listen_fd)),
       wake_fd_(std::move(wake_fd)),
       handler_(std::move(handler)),
@@ -52,6 +55,8 @@ Server::Server(std::filesystem::path path, io::UniqueFd listen_fd, io::UniqueFd 
       limits_(limits) {}
 
 Server::~Server() {
+  // An adopted socket's file is systemd's: it keeps listening on it while guised is down.
+  if (!owns_path_) return;
   // Remove our socket file, but only if it is still ours (same inode as our bound socket).
   struct stat ours {}, now {};
   if (listen_fd_ && ::fstat(listen_fd_.get(), &ours) == 0 && ::stat(path_.c_str(), &now) == 0 &&
@@ -88,9 +93,10 @@ Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path
     io::UniqueFd probe(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
     if (::connect(probe.get(), reinterpret_cast<const sockaddr*>(&*addr), sizeof(*addr)) == 0) {
       return make_error(Errc::kBusy,
-                        fmt::format("{}: another guised is already running on this socket; stop "
-                                    "it first (systemctl --user stop guised) or use another "
-                                    "[daemon] socket", path.string()));
+                        fmt::format("{}: another guised is already running on this socket (or "
+                                    "guised.socket listens there); stop it first (systemctl "
+                                    "--user stop guised.socket guised) or use another [daemon] "
+                                    "socket", path.string()));
     }
     spdlog::info("control: replacing the stale socket {} left by a daemon that stopped",
                  path.string());
@@ -104,8 +110,28 @@ Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path
   }
   io::UniqueFd wake(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
   if (!wake) return make_error(Errc::kIo, fmt::format("eventfd(): {}", std::strerror(errno)));
-  return std::unique_ptr<Server>(new Server(path, std::move(fd), std::move(wake), std::move(handler),
-                                            std::move(version), limits));
+  return std::unique_ptr<Server>(new Server(path, true, std::move(fd), std::move(wake),
+                                            std::move(handler), std::move(version), limits));
+}
+
+Result<std::unique_ptr<Server>> Server::adopt(io::UniqueFd listen_fd, Handler handler,
+                                              std::string version, ServerLimits limits) {
+  if (auto ok = check_listening_unix_socket(listen_fd.get()); !ok) return ok.error();
+  // accept_clients() drains the backlog until EAGAIN: an inherited socket may be blocking.
+  // O_NONBLOCK is shared with systemd's copy of the descriptor, which does not mind: it
+  // only polls the socket while guised is not running.
+  const int flags = ::fcntl(listen_fd.get(), F_GETFL);
+  if (flags < 0 || ::fcntl(listen_fd.get(), F_SETFL, flags | O_NONBLOCK) != 0 ||
+      ::fcntl(listen_fd.get(), F_SETFD, FD_CLOEXEC) != 0) {
+    return make_error(Errc::kIo, fmt::format("fd {}: cannot make the inherited control socket "
+                                             "non-blocking: {}", listen_fd.get(), std::strerror(errno)));
+  }
+  io::UniqueFd wake(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
+  if (!wake) return make_error(Errc::kIo, fmt::format("eventfd(): {}", std::strerror(errno)));
+  std::filesystem::path path = bound_path(listen_fd.get());
+  return std::unique_ptr<Server>(new Server(std::move(path), false, std::move(listen_fd),
+                                            std::move(wake), std::move(handler), std::move(version),
+                                            limits));
 }
 
 void Server::wake() {

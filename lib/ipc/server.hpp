@@ -44,6 +44,16 @@ class Server {
   static Result<std::unique_ptr<Server>> create(const std::filesystem::path& socket_path,
                                                 Handler handler, std::string daemon_version,
                                                 ServerLimits limits = {});
+  /// \brief Serves on \p listen_fd, a listening AF_UNIX stream socket bound by someone else
+  /// (systemd socket activation: see take_activation_socket() in ipc/activation.hpp).
+  ///
+  /// The socket file belongs to whoever bound it: the server neither replaces, chmods nor
+  /// removes it, so clients that connect while guised restarts are queued by systemd instead
+  /// of finding no socket. Peers are checked with SO_PEERCRED exactly as for create(). Anything
+  /// but a listening AF_UNIX SOCK_STREAM socket is an error (kInvalidArgument) saying what
+  /// \p listen_fd is.
+  static Result<std::unique_ptr<Server>> adopt(io::UniqueFd listen_fd, Handler handler,
+                                               std::string daemon_version, ServerLimits limits = {});
   ~Server();
 
   /// \brief Serves until stop(); returns when stopped.
@@ -54,7 +64,11 @@ class Server {
   void post_event(std::string_view event, const nlohmann::json& data);
 
   std::size_t client_count() const;
+  /// \brief The socket's path; for an adopted socket the path it is bound to (empty when
+  /// it has none, e.g. an abstract socket).
   const std::filesystem::path& path() const { return path_; }
+  /// \brief True when the socket came from adopt(): its file is not ours to remove.
+  bool adopted() const { return !owns_path_; }
 
  private:
   struct Client {
@@ -64,8 +78,8 @@ class Server {
     bool subscribed = false;
     bool closing = false;  ///< flush what is queued, then close
   };
-  Server(std::filesystem::path path, io::UniqueFd listen_fd, io::UniqueFd wake_fd, Handler handler,
-         std::string version, ServerLimits limits);
+  Server(std::filesystem::path path, bool owns_path, io::UniqueFd listen_fd, io::UniqueFd wake_fd,
+         Handler handler, std::string version, ServerLimits limits);
   void accept_clients();
   void read_client(Client& c);
   void write_client(Client& c);
@@ -74,6 +88,7 @@ class Server {
   void wake();
 
   std::filesystem::path path_;
+  bool owns_path_ = true;  ///< we bound path_ and remove it when done
   io::UniqueFd listen_fd_;
   io::UniqueFd wake_fd_;
   Handler handler_;

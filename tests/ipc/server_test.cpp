@@ -1,5 +1,7 @@
 #include "ipc/server.hpp"
 
+#include <fcntl.h>
+#include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -175,6 +177,129 @@ TEST(ServerStale, ARegularFileInTheWayIsNotDeleted) {
   auto s = Server::create(path, [](const Request&) { return nlohmann::json{}; }, "test");
   ASSERT_FALSE(s.ok());
   EXPECT_TRUE(std::filesystem::exists(path));
+}
+
+/// A listening socket bound the way systemd binds a socket unit's ListenStream=.
+io::UniqueFd listening_socket(const std::filesystem::path& path, mode_t umask_bits) {
+  io::UniqueFd fd(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strcpy(addr.sun_path, path.c_str());
+  const mode_t old = ::umask(umask_bits);
+  const int bound = ::bind(fd.get(), reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
+  ::umask(old);
+  if (bound != 0 || ::listen(fd.get(), 16) != 0) return {};
+  return fd;
+}
+
+Result<std::unique_ptr<Server>> adopt_fd(io::UniqueFd fd) {
+  return Server::adopt(std::move(fd),
+                       [](const Request& r) -> Result<nlohmann::json> {
+                         if (r.cmd == "ping") return nlohmann::json{{"pong", true}};
+                         return nlohmann::json::object();
+                       },
+                       "adopted-test");
+}
+
+TEST(ServerAdopt, ServesAnInheritedSocketAndLeavesItsFileAlone) {
+  const auto path = test::temp_dir("adopt") / "control.sock";
+  // 0644 on purpose: the server must not chmod a socket someone else created.
+  auto fd = listening_socket(path, 0022);
+  ASSERT_TRUE(fd) << std::strerror(errno);
+  struct stat before {};
+  ASSERT_EQ(::stat(path.c_str(), &before), 0);
+  // The activator's own copy, as systemd keeps one while the daemon runs.
+  io::UniqueFd activator_copy(::fcntl(fd.get(), F_DUPFD_CLOEXEC, 0));
+  ASSERT_TRUE(activator_copy);
+
+  auto s = adopt_fd(std::move(fd));
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  EXPECT_TRUE((*s)->adopted());
+  EXPECT_EQ((*s)->path(), path);
+  std::thread t([&] { (*s)->run(); });
+  {
+    auto c = Client::connect(path);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    EXPECT_EQ(c->greeting()["protocol"], kProtocolVersion);
+    EXPECT_EQ(c->greeting()["guise"], "adopted-test");
+    auto pong = c->call("ping");
+    ASSERT_TRUE(pong.ok());
+    EXPECT_TRUE(pong->ok);
+  }
+  (*s)->stop();
+  t.join();
+  s->reset();  // the destructor is where a server removes the file it bound
+
+  struct stat after {};
+  ASSERT_EQ(::stat(path.c_str(), &after), 0) << "the activator's socket file was removed";
+  EXPECT_TRUE(S_ISSOCK(after.st_mode));
+  EXPECT_EQ(after.st_ino, before.st_ino) << "the file was replaced";
+  EXPECT_EQ(after.st_mode & 0777, before.st_mode & 0777) << "the server chmod()ed it";
+  EXPECT_EQ(before.st_mode & 0777, 0755u);
+  // With the daemon gone the activator still listens: a new client is queued, not refused.
+  io::UniqueFd probe(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strcpy(addr.sun_path, path.c_str());
+  EXPECT_EQ(::connect(probe.get(), reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+}
+
+TEST(ServerAdopt, OtherUsersAreRefusedOnAnAdoptedSocket) {
+  if (::getuid() != 0) GTEST_SKIP() << "needs root to connect as another uid";
+  const auto dir = test::temp_dir("adopt-peer");
+  ASSERT_EQ(::chmod(dir.c_str(), 0755), 0);
+  ASSERT_EQ(::chmod(dir.parent_path().c_str(), 0755), 0);
+  const auto path = dir / "control.sock";
+  auto fd = listening_socket(path, 0);  // 0777: only SO_PEERCRED stands in the way
+  ASSERT_TRUE(fd);
+  auto s = adopt_fd(std::move(fd));
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  std::thread t([&] { (*s)->run(); });
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    if (::setuid(65534) != 0) _exit(10);
+    auto c = Client::connect(path);
+    _exit(!c.ok() && c.error().message.find("only the user running guised") != std::string::npos ? 0 : 11);
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  (*s)->stop();
+  t.join();
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+}
+
+/// adopt() of \p fd fails with kInvalidArgument and a message containing \p what.
+void expect_refused(io::UniqueFd fd, const std::string& what) {
+  ASSERT_TRUE(fd) << std::strerror(errno);
+  auto s = adopt_fd(std::move(fd));
+  ASSERT_FALSE(s.ok()) << "accepted " << what;
+  EXPECT_EQ(s.error().code, Errc::kInvalidArgument);
+  EXPECT_NE(s.error().message.find(what), std::string::npos) << s.error().message;
+  EXPECT_NE(s.error().message.find("not a listening AF_UNIX SOCK_STREAM socket"), std::string::npos)
+      << s.error().message;
+}
+
+TEST(ServerAdopt, AnythingButAListeningUnixStreamSocketIsRefusedWithWhatItIs) {
+  const auto dir = test::temp_dir("adopt-bad");
+  { std::ofstream(dir / "file") << "x"; }
+  expect_refused(io::UniqueFd(::open((dir / "file").c_str(), O_RDONLY | O_CLOEXEC)),
+                 "a regular file (" + (dir / "file").string() + ")");
+  expect_refused(io::UniqueFd(::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0)),
+                 "an AF_UNIX SOCK_DGRAM socket");
+  expect_refused(io::UniqueFd(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0)),
+                 "an AF_UNIX SOCK_STREAM socket that is not listening");
+  io::UniqueFd tcp(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  sockaddr_in loopback{};
+  loopback.sin_family = AF_INET;
+  loopback.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // port 0: any free one, loopback only
+  ASSERT_EQ(::bind(tcp.get(), reinterpret_cast<sockaddr*>(&loopback), sizeof(loopback)), 0);
+  ASSERT_EQ(::listen(tcp.get(), 1), 0);
+  expect_refused(std::move(tcp), "an AF_INET SOCK_STREAM socket listening");
+  int pipe_fds[2];
+  ASSERT_EQ(::pipe2(pipe_fds, O_CLOEXEC), 0);
+  io::UniqueFd write_end(pipe_fds[1]);
+  expect_refused(io::UniqueFd(pipe_fds[0]), "a pipe (FIFO)");
 }
 
 }  // namespace
