@@ -50,7 +50,7 @@ install(FILES config/guise.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/guise)
 install(FILES config/v4l2loopback-guise.conf DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/modprobe.d)
 install(FILES config/modules-load-guise.conf DESTINATION ${CMAKE_INSTALL_LIBDIR}/modules-load.d
         RENAME guise.conf)
-install(FILES systemd/guised.service DESTINATION ${CMAKE_INSTALL_LIBDIR}/systemd/user)
+install(FILES systemd/guised.service systemd/guised.socket DESTINATION ${CMAKE_INSTALL_LIBDIR}/systemd/user)
 install(FILES docs/man/guised.1 docs/man/guisectl.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
 install(FILES config/guisectl.bash-completion DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
         RENAME guisectl)
