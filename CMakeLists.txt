@@ -50,7 +50,15 @@ install(FILES config/guise.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/guise)
 install(FILES config/v4l2loopback-guise.conf DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/modprobe.d)
 install(FILES config/modules-load-guise.conf DESTINATION ${CMAKE_INSTALL_LIBDIR}/modules-load.d
         RENAME guise.conf)
-install(FILES systemd/guised.service systemd/guised.socket DESTINATION ${CMAKE_INSTALL_LIBDIR}/systemd/user)
+# systemd looks for user units in lib/systemd/user, never in a multiarch libdir: take the
+# directory systemd itself names (systemd.pc, package systemd), relative to our prefix.
+pkg_get_variable(GUISE_SYSTEMD_USER_UNIT_DIR systemd systemduserunitdir)
+if(GUISE_SYSTEMD_USER_UNIT_DIR MATCHES "^/usr/(.*)")
+  set(GUISE_SYSTEMD_USER_UNIT_DIR "${CMAKE_MATCH_1}")
+else()
+  set(GUISE_SYSTEMD_USER_UNIT_DIR "lib/systemd/user")
+endif()
+install(FILES systemd/guised.service systemd/guised.socket DESTINATION ${GUISE_SYSTEMD_USER_UNIT_DIR})
 install(FILES docs/man/guised.1 docs/man/guisectl.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
 install(FILES config/guisectl.bash-completion DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
         RENAME guisectl)
