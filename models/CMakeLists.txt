@@ -7,10 +7,13 @@ target_link_libraries(build_shape_model PRIVATE guise_track)
 add_executable(train_failure_detector train_failure_detector.cpp)
 target_link_libraries(train_failure_detector PRIVATE guise_track opencv_videoio opencv_imgcodecs)
 
+add_executable(train_texture_basis train_texture_basis.cpp)
+target_link_libraries(train_texture_basis PRIVATE guise_track guise_render opencv_videoio)
+
 # Expression synthesis M_e (eq. 8) from a multi-subject expression database; no such
 # database is in the registries, so no trained model is committed (docs/transfer.md).
 add_executable(train_expression_synthesis train_expression_synthesis.cpp)
 target_link_libraries(train_expression_synthesis PRIVATE guise_transfer)
 
-# The tracker looks for them under ${GUISE_DATADIR}/models once installed.
-install(FILES shape_model.txt failure_svm.txt DESTINATION ${GUISE_DATADIR}/models)
+# The tracker (and the pipeline, for texture_basis.txt) looks for them under ${GUISE_DATADIR}/models once installed.
+install(FILES shape_model.txt failure_svm.txt texture_basis.txt DESTINATION ${GUISE_DATADIR}/models)

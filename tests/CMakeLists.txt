@@ -28,7 +28,7 @@ guise_tests(io guise_io opencv_imgcodecs)
 guise_tests(track guise_track)
 guise_tests(avatar guise_avatar)
 guise_tests(transfer guise_transfer)
-guise_tests(render guise_render)
+guise_tests(render guise_render guise_track)  # guise_track: the texture basis' rebuild test tracks the clip
 guise_tests(ipc guise_ipc)
 guise_tests(pipeline guise_pipeline)
 

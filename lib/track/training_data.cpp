@@ -7,6 +7,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "track/pts.hpp"
+#include "track/tracker.hpp"
 
 namespace guise::track {
 
@@ -69,6 +70,35 @@ Result<std::vector<FailureTrainingImage>> failure_training_images(const std::fil
     img.name = name;
     img.augmentations = kPhotoAugmentations;
     out.push_back(std::move(img));
+  }
+  return out;
+}
+
+Result<std::vector<TrackedFrame>> tracked_clip(const std::filesystem::path& dir,
+                                               const std::filesystem::path& model_dir) {
+  const auto clip = dir / "carphone.mp4";
+  cv::VideoCapture cap(clip.string());
+  if (!cap.isOpened()) {
+    return make_error(Errc::kNotFound, "cannot open " + clip.string() + " (run scripts/fetch-data)");
+  }
+  TrackerOptions options;
+  options.model_dir = model_dir;
+  options.smoothing = false;
+  auto tracker = Tracker::create(options);
+  if (!tracker) return tracker.error();
+  std::vector<TrackedFrame> out;
+  cv::Mat bgr;
+  for (std::int64_t i = 0; cap.read(bgr); ++i) {
+    TrackedFrame f;
+    cv::cvtColor(bgr, f.gray, cv::COLOR_BGR2GRAY);
+    const FaceState s = tracker->process(f.gray, i * 33'366'667);
+    f.ok = s.ok;
+    f.points = s.points;
+    out.push_back(std::move(f));
+  }
+  if (out.size() != 120) {
+    return make_error(Errc::kCorrupt, clip.string() + " has " + std::to_string(out.size()) +
+                                          " frames, expected 120 (re-run scripts/fetch-data)");
   }
   return out;
 }

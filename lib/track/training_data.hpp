@@ -23,6 +23,19 @@ Result<std::vector<Shape2D>> shape_model_inputs(const std::filesystem::path& dat
 Result<std::vector<FailureTrainingImage>> failure_training_images(
     const std::filesystem::path& data_dir);
 
+/// \brief One frame of the registry clip with the tracker's points.
+struct TrackedFrame {
+  cv::Mat gray;                     ///< native size (176x144)
+  Shape2D points = Shape2D::Zero();  ///< valid when ok
+  bool ok = false;
+};
+
+/// \brief All 120 carphone frames in order, tracked by a fresh Tracker (models from
+/// \p model_dir, empty: default_model_dir()) without temporal smoothing, so each frame's
+/// points are the raw fit. Deterministic. Used to learn the texture basis (§VI-A).
+Result<std::vector<TrackedFrame>> tracked_clip(const std::filesystem::path& data_dir,
+                                               const std::filesystem::path& model_dir = {});
+
 /// \brief Seed of the failure detector's perturbations (fixed, so the model rebuilds).
 inline constexpr std::uint32_t kFailureTrainingSeed = 20240611u;
 
