@@ -1,15 +1,22 @@
 // Renderer speed at 1280x720 on one core (cv::setNumThreads(1); for GLES on llvmpipe set
 // LP_NUM_THREADS=1 in the environment for a one-core figure). Report medians:
 //   build/bench/render_bench --benchmark_repetitions=10 --benchmark_report_aggregates_only
+// Issue 5's goal is BM_TransferRenderYuyv (shape transfer + render + YUYV, <= 4 ms);
+// *Yuyv uses core's whole-frame bgr_to_yuyv, *YuyvCached AvatarRenderer::convert_yuyv().
 #include <benchmark/benchmark.h>
 
 #include <array>
+#include <cstdio>
+#include <cstdlib>
 #include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
 #include "core/pixel_format.hpp"
 #include "render/avatar_renderer.hpp"
 #include "render/gles_warper.hpp"
+#include "render/texture_basis.hpp"
+#include "track/shape_model.hpp"
+#include "transfer/transfer.hpp"
 
 namespace {
 
@@ -40,11 +47,28 @@ std::array<RenderInput, 2> poses(const AvatarRenderer& r) {
   return in;
 }
 
-void run(benchmark::State& state, Backend backend, bool convert) {
+std::shared_ptr<const TextureBasis> texture_basis() {
+  static const auto b = [] {
+    auto r = load_texture_basis(std::string(GUISE_SOURCE_DIR) + "/models/texture_basis.txt");
+    if (!r) {
+      std::fprintf(stderr, "%s\n", r.error().message.c_str());
+      std::exit(1);
+    }
+    return std::make_shared<const TextureBasis>(std::move(*r));
+  }();
+  return b;
+}
+
+enum class Convert { kNone, kWhole, kCached };
+
+void run(benchmark::State& state, Backend backend, Convert convert, bool texture = false,
+         YuyvConversion yuyv_site = YuyvConversion::kAuto) {
   cv::setNumThreads(1);
   RenderOptions o;
   o.output = kOutput;
   o.backend = backend;
+  o.yuyv = yuyv_site;
+  if (texture) o.texture = texture_basis();
   auto r = AvatarRenderer::create(o);
   if (!r) {
     state.SkipWithError(r.error().message.c_str());
@@ -66,16 +90,146 @@ void run(benchmark::State& state, Backend backend, bool convert) {
       state.SkipWithError(s.error().message.c_str());
       return;
     }
-    if (convert) bgr_to_yuyv(out.pixels(), yuyv, scratch);
+    if (convert == Convert::kWhole) bgr_to_yuyv(out.pixels(), yuyv, scratch);
+    if (convert == Convert::kCached) (*r)->convert_yuyv(out, yuyv);
     benchmark::DoNotOptimize(out.pixels().data);
+    benchmark::DoNotOptimize(yuyv.data());
   }
-  state.SetLabel((*r)->backend_description());
+  state.SetLabel((*r)->backend_description() + ((*r)->yuyv_in_shader() ? ", shader YUYV" : "") +
+                 (texture ? ", texture basis" : ""));
 }
 
-void BM_RenderCpu(benchmark::State& s) { run(s, Backend::kCpu, false); }
-void BM_RenderCpuPlusYuyv(benchmark::State& s) { run(s, Backend::kCpu, true); }
-void BM_RenderGles(benchmark::State& s) { run(s, Backend::kGles, false); }
-void BM_RenderGlesPlusYuyv(benchmark::State& s) { run(s, Backend::kGles, true); }
+void BM_RenderCpu(benchmark::State& s) { run(s, Backend::kCpu, Convert::kNone); }
+void BM_RenderCpuPlusYuyv(benchmark::State& s) { run(s, Backend::kCpu, Convert::kWhole); }
+void BM_RenderCpuPlusYuyvCached(benchmark::State& s) { run(s, Backend::kCpu, Convert::kCached); }
+void BM_RenderCpuTexture(benchmark::State& s) { run(s, Backend::kCpu, Convert::kNone, true); }
+void BM_RenderCpuTexturePlusYuyvCached(benchmark::State& s) {
+  run(s, Backend::kCpu, Convert::kCached, true);
+}
+void BM_RenderGles(benchmark::State& s) { run(s, Backend::kGles, Convert::kNone); }
+void BM_RenderGlesPlusYuyv(benchmark::State& s) { run(s, Backend::kGles, Convert::kWhole); }
+// convert_yuyv() with the shader pass forced (auto takes the CPU on llvmpipe).
+void BM_RenderGlesPlusShaderYuyv(benchmark::State& s) {
+  run(s, Backend::kGles, Convert::kCached, false, YuyvConversion::kShader);
+}
+
+// The issue's figure: eq. 12 + head pose (the transfer), render, YUYV, CPU renderer.
+void transfer_render_yuyv(benchmark::State& state, bool texture) {
+  cv::setNumThreads(1);
+  auto model = track::load_shape_model(std::string(GUISE_SOURCE_DIR) + "/models/shape_model.txt");
+  if (!model) {
+    state.SkipWithError(model.error().message.c_str());
+    return;
+  }
+  RenderOptions o;
+  o.output = kOutput;
+  o.backend = Backend::kCpu;
+  if (texture) o.texture = texture_basis();
+  auto r = AvatarRenderer::create(o).value();
+  static const avatar::Avatar a = avatar::make_builtin_avatar("mask", 512).value();
+  (void)r->set_avatar(a);
+  transfer::Transfer t(*model);
+  (void)t.register_avatar(a);
+  // A user face: the model mean seen frontally, then two expressive, turned frames.
+  auto face = [&](float yaw, float jaw) {
+    track::FaceState f;
+    f.ok = true;
+    f.pose = {yaw, -3.f, 2.f, 2.4f, 320.f, 240.f};
+    track::Shape3D x = model->mean + jaw * transfer::fap_field(12, transfer::FapUnits{1, 1, 1, 1, 1});
+    f.shape3d = x;
+    const Eigen::Matrix3f rot = track::rotation_from_euler(yaw, -3.f, 2.f);
+    for (int i = 0; i < track::kNumPoints; ++i) {
+      const Eigen::Vector3f q = 2.4f * (rot * x.row(i).transpose());
+      f.points(i, 0) = q.x() + 320.f;
+      f.points(i, 1) = q.y() + 240.f;
+    }
+    return f;
+  };
+  (void)t.register_user(face(0.f, 0.f));
+  const std::array<track::FaceState, 2> faces{face(8.f, 6.f), face(-6.f, 14.f)};
+  RenderInput in = r->neutral_input();
+  BufferPool pool(kOutput.width, kOutput.height, CV_8UC3, 1);
+  RenderedFrame out(*pool.acquire(), 0, 0);
+  std::vector<std::uint8_t> yuyv(frame_bytes(PixelFormat::kYuyv, kOutput.width, kOutput.height));
+  std::size_t k = 0;
+  for (auto _ : state) {
+    in.target = r->to_output(t.apply(faces[k++ & 1]));
+    if (auto s = r->render(in, nullptr, out); !s) {
+      state.SkipWithError(s.error().message.c_str());
+      return;
+    }
+    r->convert_yuyv(out, yuyv);
+    benchmark::DoNotOptimize(yuyv.data());
+  }
+  state.SetLabel(texture ? "cpu, texture basis" : "cpu");
+}
+void BM_TransferRenderYuyv(benchmark::State& s) { transfer_render_yuyv(s, false); }
+void BM_TransferRenderYuyvTexture(benchmark::State& s) { transfer_render_yuyv(s, true); }
+
+// The texture basis alone (eq. 17 at run time: the change added to the texture's face box).
+void BM_TextureSynth(benchmark::State& state) {
+  cv::setNumThreads(1);
+  RenderOptions o;
+  o.output = kOutput;
+  o.backend = Backend::kCpu;
+  auto r = AvatarRenderer::create(o).value();
+  static const avatar::Avatar a = avatar::make_builtin_avatar("mask", 512).value();
+  (void)r->set_avatar(a);
+  TextureSynth synth;
+  synth.prepare(*texture_basis(), r->neutral_target(), kOutput);
+  const auto in = poses(*r);
+  cv::Mat texture = r->framed_avatar().clone(), textured = texture.clone();
+  std::size_t k = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(synth.apply(in[k++ & 1].target, 1.f, texture, textured));
+  }
+  state.SetLabel(std::to_string(synth.box().width) + "x" + std::to_string(synth.box().height) +
+                 " face box");
+}
+
+// The YUYV conversion after a GLES warp: BGR readback + CPU bgr_to_yuyv, against the
+// shader pass (YUYV readback only). On llvmpipe the pass is the slower one.
+void gles_yuyv(benchmark::State& state, bool shader) {
+  cv::setNumThreads(1);
+  RenderOptions o;
+  o.output = kOutput;
+  o.backend = Backend::kCpu;
+  auto r = AvatarRenderer::create(o).value();
+  static const avatar::Avatar a = avatar::make_builtin_avatar("mask", 512).value();
+  (void)r->set_avatar(a);
+  auto g = GlesWarper::create(kOutput, false);
+  if (!g) {
+    state.SkipWithError(g.error().message.c_str());
+    return;
+  }
+  (void)(*g)->set_mesh(r->mesh(), r->framed_avatar());
+  if (shader) {
+    if (auto y = (*g)->set_yuyv_pass(true); !y) {
+      state.SkipWithError(y.error().message.c_str());
+      return;
+    }
+    (*g)->set_bgr_readback(false);
+  }
+  const auto in = poses(*r);
+  std::array<std::vector<cv::Point2f>, 2> targets;
+  for (int k = 0; k < 2; ++k) mesh_targets(r->mesh(), in[k].target, targets[k]);
+  cv::Mat out(kOutput, CV_8UC3), scratch;
+  std::vector<std::uint8_t> yuyv(frame_bytes(PixelFormat::kYuyv, kOutput.width, kOutput.height));
+  std::size_t k = 0;
+  for (auto _ : state) {
+    (void)(*g)->submit(targets[k++ & 1]);
+    if (shader) {
+      (void)(*g)->fetch_yuyv(yuyv);
+    } else {
+      (void)(*g)->fetch(out);
+      bgr_to_yuyv(out, yuyv, scratch);
+    }
+    benchmark::DoNotOptimize(yuyv.data());
+  }
+  state.SetLabel((*g)->renderer());
+}
+void BM_GlesWarpCpuYuyv(benchmark::State& s) { gles_yuyv(s, false); }
+void BM_GlesWarpShaderYuyv(benchmark::State& s) { gles_yuyv(s, true); }
 
 // The GLES warp alone: draw + PBO readback into BGR, no CPU compositing.
 void BM_GlesWarpReadback(benchmark::State& state) {
@@ -125,7 +279,16 @@ void BM_MeshTargets(benchmark::State& state) {
 BENCHMARK(BM_MeshTargets);
 BENCHMARK(BM_RenderCpu)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderCpuPlusYuyv)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderCpuPlusYuyvCached)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderCpuTexture)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderCpuTexturePlusYuyvCached)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TransferRenderYuyv)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TransferRenderYuyvTexture)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TextureSynth)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderGles)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_RenderGlesPlusYuyv)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderGlesPlusShaderYuyv)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GlesWarpReadback)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GlesWarpCpuYuyv)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GlesWarpShaderYuyv)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

@@ -5,8 +5,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <opencv2/imgproc.hpp>
 
+#include "core/pixel_format.hpp"
 #include "render/access.hpp"
 #include "render/gles_warper.hpp"
 
@@ -20,6 +22,49 @@ constexpr float kLandmarkSlack = 1.0f;      // landmarks may lie this many image
 constexpr float kTargetSlack = 2.0f;        // targets may lie this many frame sizes outside it
 constexpr double kMinSampledInterior = 20;  // px^2 of the avatar's own mouth interior
 constexpr double kMaxInteriorLuma = 90;     // the synthetic interior stays dark
+// Eyes and mouth are composited inside the target landmarks' box; anti-aliased edges and
+// the iris sprite stay within this margin of it.
+constexpr int kFaceMarginPx = 8;
+
+// Whether the GLES shader packs YUYV: on llvmpipe the extra pass costs more than the CPU
+// conversion it replaces (docs/rendering.md), on a GPU it is nearly free.
+bool shader_yuyv(YuyvConversion mode, const GlesWarper* gles) {
+  if (gles == nullptr || mode == YuyvConversion::kCpu) return false;
+  return mode == YuyvConversion::kShader || !gles->software();
+}
+
+// rows/columns of \p r widened to 2x2 blocks (YUYV pairs columns, bgr_to_yuyv's I420 step
+// pairs rows), inside \p frame.
+cv::Rect even_blocks(cv::Rect r, cv::Size frame) {
+  const int x0 = r.x & ~1, y0 = r.y & ~1;
+  const int x1 = (r.x + r.width + 1) & ~1, y1 = (r.y + r.height + 1) & ~1;
+  return cv::Rect(x0, y0, x1 - x0, y1 - y0) & cv::Rect(cv::Point(0, 0), frame);
+}
+
+// bgr_to_yuyv() of the block-aligned part \p r of \p bgr, written into the full-frame
+// YUYV \p out. OpenCV's I420 takes each 2x2 block's chroma from its own pixels, so the
+// bytes equal those of the whole-frame conversion.
+void convert_part(const cv::Mat& bgr, cv::Rect r, std::uint8_t* out, cv::Mat& scratch) {
+  if (r.empty()) return;
+  scratch.create(r.height * 3 / 2, r.width, CV_8UC1);
+  cv::cvtColor(bgr(r), scratch, cv::COLOR_BGR2YUV_I420);
+  const std::uint8_t* y_plane = scratch.ptr<std::uint8_t>(0);
+  const std::uint8_t* u_plane = y_plane + static_cast<std::size_t>(r.width) * r.height;
+  const std::uint8_t* v_plane = u_plane + static_cast<std::size_t>(r.width / 2) * (r.height / 2);
+  const std::size_t stride = static_cast<std::size_t>(bgr.cols) * 2;
+  for (int row = 0; row < r.height; ++row) {
+    const std::uint8_t* y = y_plane + static_cast<std::size_t>(row) * r.width;
+    const std::uint8_t* u = u_plane + static_cast<std::size_t>(row / 2) * (r.width / 2);
+    const std::uint8_t* v = v_plane + static_cast<std::size_t>(row / 2) * (r.width / 2);
+    std::uint8_t* d = out + (r.y + row) * stride + static_cast<std::size_t>(r.x) * 2;
+    for (int x = 0; x < r.width / 2; ++x) {
+      d[4 * x + 0] = y[2 * x];
+      d[4 * x + 1] = u[x];
+      d[4 * x + 2] = y[2 * x + 1];
+      d[4 * x + 3] = v[x];
+    }
+  }
+}
 
 }  // namespace
 
@@ -92,6 +137,19 @@ Result<std::unique_ptr<AvatarRenderer>> AvatarRenderer::create(const RenderOptio
     } else {
       spdlog::info("render.backend = auto: using the CPU renderer ({})", gles.error().message);
     }
+  }
+  if (!(options.texture_weight >= 0.f && options.texture_weight <= 1.f)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("render.texture_weight {} is outside 0..1", options.texture_weight));
+  }
+  r->yuyv_shader_ = shader_yuyv(options.yuyv, r->gles_.get());
+  if (r->yuyv_shader_ && o.width % 2 == 0) {
+    if (auto y = r->gles_->set_yuyv_pass(true); !y) {
+      spdlog::warn("GLES YUYV pass unavailable, converting on the CPU: {}", y.error().message);
+      r->yuyv_shader_ = false;
+    }
+  } else {
+    r->yuyv_shader_ = false;
   }
   return r;
 }
@@ -190,6 +248,17 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
     }
   }
   cpu_.set_mesh(mesh_, texture_);
+  textured_ = texture_.clone();
+  if (options_.texture) {
+    texture_synth_.prepare(*options_.texture, framed_points_, options_.output);
+  } else {
+    texture_synth_ = TextureSynth();
+  }
+  last_textured_ = gles_textured_ = false;
+  yuyv_static_.resize(frame_bytes(PixelFormat::kYuyv, texture_.cols, texture_.rows));
+  bgr_to_yuyv(texture_, yuyv_static_, yuyv_scratch_);
+  changed_ = {};
+  last_out_ = nullptr;
   targets_.reserve(mesh_.vertices.size());
   mouth_scratch_.reserve({options_.output.width / 2, options_.output.height / 2});
   prepared_ = &avatar;
@@ -257,19 +326,50 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
     if (auto r = set_avatar(*input.avatar); !r) return r;
   }
   cv::Mat& px = out.mutable_pixels(RenderAccess::key());
+  last_out_ = nullptr;
+  changed_ = {};
+  gles_yuyv_ready_ = false;
   if (auto r = check_input(input); !r) {
     framed_.copyTo(px);  // never a torn frame: the neutral avatar
     return r;
   }
   mesh_targets(mesh_, input.target, targets_);
+  {
+    const float x0 = input.target.col(0).minCoeff(), x1 = input.target.col(0).maxCoeff();
+    const float y0 = input.target.col(1).minCoeff(), y1 = input.target.col(1).maxCoeff();
+    face_box_ = cv::Rect(cvFloor(x0) - kFaceMarginPx, cvFloor(y0) - kFaceMarginPx,
+                         cvCeil(x1 - x0) + 2 * kFaceMarginPx + 1,
+                         cvCeil(y1 - y0) + 2 * kFaceMarginPx + 1) &
+                cv::Rect(cv::Point(0, 0), options_.output);
+  }
+  // §VI-A, eq. 17: the expression's texture change, added to the texture the warp samples.
+  last_textured_ = texture_synth_.apply(input.target, options_.texture_weight, texture_, textured_);
   if (gles_) {
-    if (auto r = gles_->warp(targets_, px); !r) {
+    Result<void> r;
+    if (last_textured_) {
+      r = gles_->update_texture(textured_, texture_synth_.box());
+      gles_textured_ = true;
+    } else if (gles_textured_) {
+      r = gles_->update_texture(texture_, texture_synth_.box());
+      gles_textured_ = false;
+    }
+    if (r) r = gles_->warp(targets_, px);
+    if (!r) {
       framed_.copyTo(px);
       return r;
     }
+    gles_yuyv_ready_ = gles_->yuyv_pass();
+    changed_ = cv::Rect(cv::Point(0, 0), options_.output);
   } else {
-    cpu_.warp(targets_, px);
+    if (last_textured_) {
+      cpu_.warp(targets_, textured_, texture_synth_.box(), px);
+    } else {
+      cpu_.warp(targets_, px);
+    }
+    const cv::Rect region = cpu_.last_region();
+    changed_ = region.empty() ? face_box_ : (region | face_box_);
   }
+  last_out_ = px.data;
   gaze_.paint(px, input.target, input.pupil_rel, input.eye_openness);
   paint_synthetic_mouth(px, input.target, interior_colour_, input.mouth_openness, mouth_scratch_);
   if (options_.mouth == MouthMode::kUser && oral != nullptr && oral->camera != nullptr) {
@@ -279,6 +379,52 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
     last_user_mouth_ = r.ok() && *r;
   }
   return {};
+}
+
+Result<void> AvatarRenderer::set_texture_weight(float weight) {
+  if (!(weight >= 0.f && weight <= 1.f)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("texture_weight {} is outside 0..1 (0 switches the texture "
+                                  "basis off)",
+                                  weight));
+  }
+  options_.texture_weight = weight;
+  return {};
+}
+
+void AvatarRenderer::convert_yuyv(const RenderedFrame& frame, std::span<std::uint8_t> out) {
+  const cv::Mat& bgr = frame.pixels();
+  const bool last = bgr.data != nullptr && bgr.data == last_out_ && bgr.size() == options_.output &&
+                    bgr.cols % 2 == 0 && bgr.rows % 2 == 0 &&
+                    out.size() >= frame_bytes(PixelFormat::kYuyv, bgr.cols, bgr.rows);
+  if (last && gles_ && gles_yuyv_ready_) {
+    gles_yuyv_ready_ = false;
+    if (gles_->fetch_yuyv(out)) {
+      // The eyes and mouth were composited on the CPU after the GPU's pass.
+      convert_part(bgr, even_blocks(face_box_, bgr.size()), out.data(), yuyv_scratch_);
+      return;
+    }
+  }
+  if (!last || gles_ || yuyv_static_.size() < frame_bytes(PixelFormat::kYuyv, bgr.cols, bgr.rows)) {
+    bgr_to_yuyv(bgr, out, yuyv_scratch_);
+    return;
+  }
+  // The CPU warp wrote the neutral texture outside changed_: its YUYV is cached.
+  const cv::Rect r = even_blocks(changed_, bgr.size());
+  const std::size_t stride = static_cast<std::size_t>(bgr.cols) * 2;
+  const std::uint8_t* s = yuyv_static_.data();
+  std::uint8_t* d = out.data();
+  for (int y = 0; y < bgr.rows; ++y) {
+    const std::size_t o = y * stride;
+    if (r.empty() || y < r.y || y >= r.y + r.height) {
+      std::memcpy(d + o, s + o, stride);
+    } else {
+      const std::size_t left = static_cast<std::size_t>(r.x) * 2, right = static_cast<std::size_t>(r.x + r.width) * 2;
+      std::memcpy(d + o, s + o, left);
+      std::memcpy(d + o + right, s + o + right, stride - right);
+    }
+  }
+  convert_part(bgr, r, d, yuyv_scratch_);
 }
 
 }  // namespace guise::render

@@ -5,6 +5,7 @@
 #include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -17,6 +18,7 @@
 #include "render/gaze.hpp"
 #include "render/mesh.hpp"
 #include "render/oral_cavity.hpp"
+#include "render/texture_basis.hpp"
 
 namespace guise::render {
 
@@ -29,6 +31,13 @@ enum class Backend {
   kCpu,   ///< cv::remap on the calling thread
 };
 std::optional<Backend> parse_backend(std::string_view name);
+
+/// \brief Where AvatarRenderer::convert_yuyv() converts BGR to YUYV with the GLES backend.
+enum class YuyvConversion {
+  kAuto,    ///< the shader pass on a GPU, the CPU on llvmpipe (docs/rendering.md says why)
+  kShader,  ///< a second GLES pass packs YUYV (any GLES display); the CPU with the CPU backend
+  kCpu,     ///< always the CPU
+};
 
 /// \brief What one rendered frame shows: the avatar's shape and eyes.
 struct RenderInput {
@@ -66,6 +75,11 @@ struct RenderOptions {
   cv::Scalar mouth_colour{40, 30, 75};
   /// Avatar images larger than this (either side) are refused; smaller than kMinImage too.
   int max_image_side = 16384;
+  /// The expression texture basis (§VI-A); null renders without it.
+  std::shared_ptr<const TextureBasis> texture;
+  /// Strength of the texture basis, 0..1 (config render.texture_weight); 0 switches it off.
+  float texture_weight = 1.f;
+  YuyvConversion yuyv = YuyvConversion::kAuto;
 };
 
 /// \brief The avatar renderer (§VI): the framed avatar image, piecewise-affine warped to
@@ -105,6 +119,27 @@ class AvatarRenderer {
   /// \brief Whether the last render() composited the user's oral cavity.
   bool last_used_user_mouth() const { return last_user_mouth_; }
 
+  /// \brief Sets the texture basis' strength live (0..1; 0 is bit-identical to no basis).
+  Result<void> set_texture_weight(float weight);
+  float texture_weight() const { return options_.texture_weight; }
+  /// \brief The texture basis as prepared for the current avatar.
+  const TextureSynth& texture_synth() const { return texture_synth_; }
+  /// \brief Whether the last render() added the texture basis' change.
+  bool last_used_texture() const { return last_textured_; }
+
+  /// \brief Converts \p frame to YUYV into \p out (frame_bytes(kYuyv, w, h) bytes), the
+  /// same bytes as bgr_to_yuyv(). For the frame the last render() wrote on the CPU backend
+  /// only its changed rows and columns are converted; the rest comes from the neutral
+  /// frame's YUYV, cached at set_avatar(). With the GLES shader pass the GPU's YUYV is used
+  /// and the face (eyes and mouth, composited on the CPU) converted over it. Any other
+  /// frame is converted whole. Allocation-free after the first call.
+  void convert_yuyv(const RenderedFrame& frame, std::span<std::uint8_t> out);
+  /// \brief Whether convert_yuyv() takes the GLES shader pass's YUYV.
+  bool yuyv_in_shader() const { return yuyv_shader_; }
+  /// \brief The part of the last rendered frame that may differ from the neutral texture
+  /// (empty after an error).
+  cv::Rect last_changed() const { return changed_; }
+
  private:
   explicit AvatarRenderer(const RenderOptions& options);
   Result<void> check_input(const RenderInput& input) const;
@@ -121,6 +156,18 @@ class AvatarRenderer {
   avatar::Landmarks framed_points_;
   cv::Scalar interior_colour_;
   std::vector<cv::Point2f> targets_;
+  TextureSynth texture_synth_;
+  cv::Mat textured_;           // texture_ plus the texture basis' change (inside its box)
+  bool last_textured_ = false;
+  bool gles_textured_ = false;  // the GLES texture holds textured_'s box, not texture_'s
+  // convert_yuyv(): the YUYV of texture_, and what the last render() wrote where.
+  std::vector<std::uint8_t> yuyv_static_;
+  cv::Mat yuyv_scratch_;
+  cv::Rect changed_;
+  cv::Rect face_box_;  // the target landmarks' box, with the compositing margin
+  const uchar* last_out_ = nullptr;
+  bool yuyv_shader_ = false;
+  bool gles_yuyv_ready_ = false;  // the last GLES warp also packed YUYV
   // Which avatar was prepared: the pipeline may reassign its Avatar in place, so the
   // address alone does not identify it.
   const avatar::Avatar* prepared_ = nullptr;

@@ -32,6 +32,11 @@ void CpuWarper::set_mesh(const Mesh& mesh, const cv::Mat& texture) {
 }
 
 void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
+  warp(targets, texture_, cv::Rect(), out);
+}
+
+void CpuWarper::warp(const std::vector<cv::Point2f>& targets, const cv::Mat& source,
+                     cv::Rect changed, cv::Mat& out) {
   const Mesh& mesh = *mesh_;
   const cv::Rect frame(cv::Point(0, 0), mesh.frame);
   // Which triangles move, and where they land.
@@ -61,6 +66,10 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
                             cvCeil(box.height) + 3) &
                    frame)
                 : cv::Rect();
+  // Pixels of unmoved triangles map to themselves (id 0), so a changed part of the
+  // source shows wherever the region covers it.
+  changed &= frame;
+  if (!changed.empty()) region_ = region_.empty() ? changed : (region_ | changed);
   // The static rest: the cached neutral frame, around the region.
   if (region_.empty()) {
     texture_.copyTo(out);
@@ -151,7 +160,7 @@ void CpuWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
     }
   }
   cv::Mat dst = out(r);
-  cv::remap(texture_, dst, map_xy_(r), map_a_(r), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(source, dst, map_xy_(r), map_a_(r), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
 }
 
 }  // namespace guise::render

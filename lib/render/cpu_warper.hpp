@@ -20,6 +20,11 @@ class CpuWarper {
   /// \brief Renders the texture warped so mesh vertex i lands on \p targets[i] into \p out
   /// (BGR, frame size, already allocated).
   void warp(const std::vector<cv::Point2f>& targets, cv::Mat& out);
+  /// \brief warp() sampling \p source (BGR, frame size: the texture with changes inside
+  /// \p changed, e.g. the texture basis' wrinkles) instead of the texture; \p changed is
+  /// re-rendered even where no triangle moved. Outside the region the texture is copied.
+  void warp(const std::vector<cv::Point2f>& targets, const cv::Mat& source, cv::Rect changed,
+            cv::Mat& out);
   /// \brief The bounding box re-rendered by the last warp() (empty when nothing moved).
   cv::Rect last_region() const { return region_; }
 

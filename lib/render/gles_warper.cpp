@@ -35,6 +35,59 @@ out vec4 o_colour;
 void main() { o_colour = vec4(texture(u_tex, v_uv).rgb, 1.0); }
 )";
 
+// The YUYV pass: one big triangle over the W/2 x H target.
+constexpr const char* kQuadVertexShader = R"(#version 300 es
+void main() {
+  vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+  gl_Position = vec4(p, 0.0, 1.0);
+}
+)";
+
+// Texel (x, y) of the target holds pixels 2x and 2x+1 of row y as Y0 U Y1 V. The warp's
+// texture holds BGR bytes as "RGB", so .r is blue. Integer pixel values and OpenCV's
+// fixed-point BT.601 coefficients (x / 2^20, rounded at +0.5), so the bytes match
+// bgr_to_yuyv(): chroma from the top-left pixel of each 2x2 block, as OpenCV's I420.
+constexpr const char* kYuyvFragmentShader = R"(#version 300 es
+precision highp float;
+precision highp int;
+uniform highp sampler2D u_frame;
+out vec4 o_colour;
+const vec3 kY = vec3(102760.0, 528482.0, 269484.0) / 1048576.0;
+const vec3 kU = vec3(460324.0, -305135.0, -155188.0) / 1048576.0;
+const vec3 kV = vec3(-74448.0, -385875.0, 460324.0) / 1048576.0;
+vec3 bgr(ivec2 p) { return floor(texelFetch(u_frame, p, 0).rgb * 255.0 + 0.5); }
+void main() {
+  ivec2 q = ivec2(gl_FragCoord.xy);
+  ivec2 a = ivec2(2 * q.x, q.y);
+  vec3 p0 = bgr(a);
+  vec3 p1 = bgr(a + ivec2(1, 0));
+  vec3 pc = bgr(ivec2(a.x, q.y - q.y % 2));
+  vec4 yuyv = floor(vec4(dot(p0, kY) + 16.0, dot(pc, kU) + 128.0, dot(p1, kY) + 16.0,
+                         dot(pc, kV) + 128.0) + 0.5);
+  o_colour = clamp(yuyv, 0.0, 255.0) / 255.0;
+}
+)";
+
+Result<GLuint> link(GLuint vs, GLuint fs) {
+  const GLuint p = glCreateProgram();
+  glAttachShader(p, vs);
+  glAttachShader(p, fs);
+  glBindAttribLocation(p, 0, "a_pos");
+  glBindAttribLocation(p, 1, "a_uv");
+  glLinkProgram(p);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint linked = 0;
+  glGetProgramiv(p, GL_LINK_STATUS, &linked);
+  if (!linked) {
+    char log[1024] = {};
+    glGetProgramInfoLog(p, sizeof log, nullptr, log);
+    glDeleteProgram(p);
+    return make_error(Errc::kInternal, fmt::format("GLES program link failed: {}", log));
+  }
+  return p;
+}
+
 bool has_extension(const char* list, std::string_view name) {
   if (list == nullptr) return false;
   std::string_view all(list);
@@ -124,13 +177,16 @@ Result<GLuint> compile(GLenum type, const char* source) {
 GlesWarper::~GlesWarper() {
   if (context_ == nullptr) return;
   if (make_current()) {
-    const GLuint buffers[] = {vbo_pos_, vbo_uv_, ibo_, pbo_};
-    glDeleteBuffers(4, buffers);
-    glDeleteTextures(1, &texture_);
-    glDeleteRenderbuffers(1, &colour_);
-    glDeleteFramebuffers(1, &fbo_);
-    glDeleteVertexArrays(1, &vao_);
+    const GLuint buffers[] = {vbo_pos_, vbo_uv_, ibo_, pbo_, yuyv_pbo_};
+    glDeleteBuffers(5, buffers);
+    const GLuint textures[] = {texture_, colour_, yuyv_colour_};
+    glDeleteTextures(3, textures);
+    const GLuint fbos[] = {fbo_, yuyv_fbo_};
+    glDeleteFramebuffers(2, fbos);
+    const GLuint vaos[] = {vao_, yuyv_vao_};
+    glDeleteVertexArrays(2, vaos);
     glDeleteProgram(program_);
+    glDeleteProgram(yuyv_program_);
   }
   // No eglTerminate: the display is shared by every context of the process (EGL returns
   // the same handle), and terminating it would pull it from under another renderer.
@@ -205,25 +261,20 @@ Result<std::unique_ptr<GlesWarper>> GlesWarper::create(cv::Size frame, bool requ
   if (!vs) return vs.error();
   auto fs = compile(GL_FRAGMENT_SHADER, kFragmentShader);
   if (!fs) return fs.error();
-  w->program_ = glCreateProgram();
-  glAttachShader(w->program_, *vs);
-  glAttachShader(w->program_, *fs);
-  glBindAttribLocation(w->program_, 0, "a_pos");
-  glBindAttribLocation(w->program_, 1, "a_uv");
-  glLinkProgram(w->program_);
-  glDeleteShader(*vs);
-  glDeleteShader(*fs);
-  GLint linked = 0;
-  glGetProgramiv(w->program_, GL_LINK_STATUS, &linked);
-  if (!linked) return make_error(Errc::kInternal, "GLES program link failed");
+  auto program = link(*vs, *fs);
+  if (!program) return program.error();
+  w->program_ = *program;
   w->u_size_ = glGetUniformLocation(w->program_, "u_size");
 
+  // The colour target is a texture so the YUYV pass can read it.
   glGenFramebuffers(1, &w->fbo_);
-  glGenRenderbuffers(1, &w->colour_);
-  glBindRenderbuffer(GL_RENDERBUFFER, w->colour_);
-  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, frame.width, frame.height);
+  glGenTextures(1, &w->colour_);
+  glBindTexture(GL_TEXTURE_2D, w->colour_);
+  glTexStorage2D(GL_TEXTURE_2D, 1, GL_RGBA8, frame.width, frame.height);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
   glBindFramebuffer(GL_FRAMEBUFFER, w->fbo_);
-  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, w->colour_);
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, w->colour_, 0);
   if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
     return make_error(Errc::kUnsupported, "GLES framebuffer (RGBA8) is incomplete");
   }
@@ -330,13 +381,27 @@ Result<void> GlesWarper::submit(const std::vector<cv::Point2f>& targets) {
                   positions_.data());
   glDrawElements(GL_TRIANGLES, index_count_, GL_UNSIGNED_INT, nullptr);
   glBindVertexArray(0);
-  glBindBuffer(GL_PIXEL_PACK_BUFFER, pbo_);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, frame_.width, frame_.height, read_rgb_ ? GL_RGB : GL_RGBA, GL_UNSIGNED_BYTE,
-               nullptr);
+  if (bgr_readback_) {
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, pbo_);
+    glReadPixels(0, 0, frame_.width, frame_.height, read_rgb_ ? GL_RGB : GL_RGBA,
+                 GL_UNSIGNED_BYTE, nullptr);
+  }
+  if (yuyv_on_) {
+    glBindFramebuffer(GL_FRAMEBUFFER, yuyv_fbo_);
+    glViewport(0, 0, frame_.width / 2, frame_.height);
+    glUseProgram(yuyv_program_);
+    glBindTexture(GL_TEXTURE_2D, colour_);
+    glBindVertexArray(yuyv_vao_);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+    glBindVertexArray(0);
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, yuyv_pbo_);
+    glReadPixels(0, 0, frame_.width / 2, frame_.height, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+  }
   glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
   glFlush();
-  pending_ = true;
+  pending_ = bgr_readback_;
+  pending_yuyv_ = yuyv_on_;
   if (const GLenum e = glGetError(); e != GL_NO_ERROR) {
     return make_error(Errc::kInternal, fmt::format("GLES draw failed (0x{:x})", e));
   }
@@ -370,6 +435,92 @@ Result<void> GlesWarper::fetch(cv::Mat& out) {
 Result<void> GlesWarper::warp(const std::vector<cv::Point2f>& targets, cv::Mat& out) {
   if (auto r = submit(targets); !r) return r;
   return fetch(out);
+}
+
+Result<void> GlesWarper::update_texture(const cv::Mat& texture, cv::Rect box) {
+  if (auto r = make_current(); !r) return r;
+  box &= cv::Rect(cv::Point(0, 0), frame_);
+  if (texture.size() != frame_ || texture.type() != CV_8UC3 || texture.step % 3 != 0) {
+    return make_error(Errc::kInternal, "GLES warper: texture update does not match the frame");
+  }
+  if (box.empty()) return {};
+  glBindTexture(GL_TEXTURE_2D, texture_);
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, static_cast<GLint>(texture.step / 3));
+  glTexSubImage2D(GL_TEXTURE_2D, 0, box.x, box.y, box.width, box.height, GL_RGB, GL_UNSIGNED_BYTE,
+                  texture.ptr<cv::Vec3b>(box.y) + box.x);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+  if (const GLenum e = glGetError(); e != GL_NO_ERROR) {
+    return make_error(Errc::kInternal, fmt::format("GLES texture update failed (0x{:x})", e));
+  }
+  return {};
+}
+
+Result<void> GlesWarper::set_yuyv_pass(bool on) {
+  if (!on) {
+    yuyv_on_ = pending_yuyv_ = false;
+    return {};
+  }
+  if (frame_.width % 2 != 0) {
+    return make_error(Errc::kUnsupported,
+                      fmt::format("the YUYV pass needs an even width, not {}", frame_.width));
+  }
+  if (auto r = make_current(); !r) return r;
+  if (yuyv_program_ == 0) {
+    auto vs = compile(GL_VERTEX_SHADER, kQuadVertexShader);
+    if (!vs) return vs.error();
+    auto fs = compile(GL_FRAGMENT_SHADER, kYuyvFragmentShader);
+    if (!fs) return fs.error();
+    auto program = link(*vs, *fs);
+    if (!program) return program.error();
+    yuyv_program_ = *program;
+    glUseProgram(yuyv_program_);
+    glUniform1i(glGetUniformLocation(yuyv_program_, "u_frame"), 0);
+    glGenTextures(1, &yuyv_colour_);
+    glBindTexture(GL_TEXTURE_2D, yuyv_colour_);
+    glTexStorage2D(GL_TEXTURE_2D, 1, GL_RGBA8, frame_.width / 2, frame_.height);
+    glGenFramebuffers(1, &yuyv_fbo_);
+    glBindFramebuffer(GL_FRAMEBUFFER, yuyv_fbo_);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, yuyv_colour_, 0);
+    const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    if (status != GL_FRAMEBUFFER_COMPLETE) {
+      return make_error(Errc::kUnsupported, "GLES YUYV framebuffer (RGBA8, W/2) is incomplete");
+    }
+    glGenBuffers(1, &yuyv_pbo_);
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, yuyv_pbo_);
+    glBufferData(GL_PIXEL_PACK_BUFFER, static_cast<GLsizeiptr>(frame_.area()) * 2, nullptr,
+                 GL_STREAM_READ);
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+    glGenVertexArrays(1, &yuyv_vao_);
+    if (const GLenum e = glGetError(); e != GL_NO_ERROR) {
+      return make_error(Errc::kInternal, fmt::format("GLES YUYV pass set-up failed (0x{:x})", e));
+    }
+  }
+  yuyv_on_ = true;
+  return {};
+}
+
+Result<void> GlesWarper::fetch_yuyv(std::span<std::uint8_t> out) {
+  if (!pending_yuyv_) {
+    return make_error(Errc::kInternal, "GLES warper: fetch_yuyv() without a submit() with the YUYV pass");
+  }
+  const std::size_t bytes = static_cast<std::size_t>(frame_.area()) * 2;
+  if (out.size() < bytes) return make_error(Errc::kInternal, "GLES warper: YUYV buffer too small");
+  if (auto r = make_current(); !r) return r;
+  pending_yuyv_ = false;
+  glBindBuffer(GL_PIXEL_PACK_BUFFER, yuyv_pbo_);
+  const void* p =
+      glMapBufferRange(GL_PIXEL_PACK_BUFFER, 0, static_cast<GLsizeiptr>(bytes), GL_MAP_READ_BIT);
+  if (p == nullptr) {
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+    return make_error(Errc::kInternal,
+                      fmt::format("GLES YUYV readback map failed (0x{:x})", glGetError()));
+  }
+  std::memcpy(out.data(), p, bytes);
+  glUnmapBuffer(GL_PIXEL_PACK_BUFFER);
+  glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+  return {};
 }
 
 }  // namespace guise::render

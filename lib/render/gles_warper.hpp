@@ -1,7 +1,9 @@
 #pragma once
 
 #include <memory>
+#include <cstdint>
 #include <opencv2/core.hpp>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -41,6 +43,21 @@ class GlesWarper {
   /// \brief submit() then fetch().
   Result<void> warp(const std::vector<cv::Point2f>& targets, cv::Mat& out);
 
+  /// \brief Replaces the part \p box of the uploaded texture with \p texture(box) (BGR,
+  /// frame size): the texture basis' change, or the plain texture to undo it.
+  Result<void> update_texture(const cv::Mat& texture, cv::Rect box);
+
+  /// \brief With \p on, each submit() also runs a second pass that packs the frame as
+  /// YUYV (BT.601 limited range, chroma of each 2x2 block's top-left pixel, as
+  /// bgr_to_yuyv()) into an RGBA8 target of width W/2 and reads it back through its own
+  /// pixel-pack buffer. Needs an even width.
+  Result<void> set_yuyv_pass(bool on);
+  bool yuyv_pass() const { return yuyv_on_; }
+  /// \brief With \p off, submit() reads back only the YUYV (fetch() then fails).
+  void set_bgr_readback(bool on) { bgr_readback_ = on; }
+  /// \brief The last submit()'s YUYV into \p out (width x height x 2 bytes).
+  Result<void> fetch_yuyv(std::span<std::uint8_t> out);
+
  private:
   GlesWarper() = default;
   Result<void> make_current();
@@ -52,7 +69,10 @@ class GlesWarper {
   void* context_ = nullptr;  // EGLContext
   unsigned program_ = 0, texture_ = 0, fbo_ = 0, colour_ = 0, vbo_pos_ = 0, vbo_uv_ = 0, ibo_ = 0,
            pbo_ = 0, vao_ = 0;
+  // The YUYV pass: colour_ is a texture it samples; its own program, target and buffer.
+  unsigned yuyv_program_ = 0, yuyv_fbo_ = 0, yuyv_colour_ = 0, yuyv_pbo_ = 0, yuyv_vao_ = 0;
   int u_size_ = -1;
+  bool yuyv_on_ = false, bgr_readback_ = true, pending_yuyv_ = false;
   bool read_rgb_ = false;  // the implementation reads GL_RGB directly (else RGBA + convert)
   int index_count_ = 0;
   bool pending_ = false;
