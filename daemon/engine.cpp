@@ -72,6 +72,7 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.mouth = render::parse_mouth_mode(c.render.mouth).value_or(render::MouthMode::kUser);
   settings.alpha = static_cast<float>(c.transfer.alpha);
   settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
+  settings.texture_weight = static_cast<float>(c.render.texture_weight);
   auto pipeline = pipeline::Pipeline::create(settings);
   if (!pipeline) return pipeline.error();
   e->pipeline_ = std::move(*pipeline);
@@ -246,6 +247,9 @@ void Engine::process_loop() {
                                            static_cast<float>(c.transfer.pose_damping)); !r) {
         spdlog::error("settings: {}", r.error().message);
       }
+      if (auto r = pipeline_->set_texture_weight(static_cast<float>(c.render.texture_weight)); !r) {
+        spdlog::error("settings: {}", r.error().message);
+      }
     }
     // A face found by the detection thread restarts tracking from its box.
     if (auto found = detect_results_.take(std::chrono::milliseconds(0))) {
@@ -403,6 +407,7 @@ void Engine::apply_config(const config::Config& config) {
   options_.config.transfer = config.transfer;
   options_.config.render.mouth = config.render.mouth;
   options_.config.render.texture_weight = config.render.texture_weight;
+  settings_dirty_.store(true);  // the processing thread applies the live keys between frames
 }
 
 Result<void> Engine::set_preview(bool on) {
@@ -465,6 +470,8 @@ const LiveKey kLiveKeys[] = {
      [](config::Config& c, double, const std::string& t) { c.render.mouth = t; }, false},
     {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); },
      [](config::Config& c, double v, const std::string&) { c.transfer.pose_damping = v; }, true},
+    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); },
+     [](config::Config& c, double v, const std::string&) { c.render.texture_weight = v; }, true},
 };
 const LiveKey* find_live_key(const std::string& key) {
   for (const auto& k : kLiveKeys) {

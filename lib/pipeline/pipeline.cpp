@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
 
 #include "avatar/load.hpp"
 #include "render/gaze.hpp"
@@ -52,6 +53,16 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   ropts.background = settings.background;
   ropts.backend = settings.backend;
   ropts.mouth = settings.mouth;
+  ropts.texture_weight = settings.texture_weight;
+  // The texture basis is optional: without it the avatar renders as before (a warning).
+  const auto texture_path = track::default_model_dir() / "texture_basis.txt";
+  if (auto basis = render::load_texture_basis(texture_path)) {
+    ropts.texture = std::make_shared<const render::TextureBasis>(std::move(*basis));
+  } else if (basis.error().code == Errc::kNotFound) {
+    spdlog::warn("{}; rendering without expression wrinkles", basis.error().message);
+  } else {
+    return basis.error();
+  }
   auto renderer = render::AvatarRenderer::create(ropts);
   if (!renderer) return renderer.error();
   std::unique_ptr<Pipeline> p(new Pipeline(settings, std::move(*tracker), std::move(*transfer),
@@ -100,6 +111,12 @@ Result<void> Pipeline::set_mouth(std::string_view mode) {
   if (!m) return make_error(Errc::kInvalidArgument, fmt::format("mouth '{}': use user or synthetic", mode));
   // The renderer reads its options at creation; keep the setting for the next avatar too.
   settings_.mouth = *m;
+  return {};
+}
+
+Result<void> Pipeline::set_texture_weight(float weight) {
+  if (auto r = renderer_->set_texture_weight(weight); !r) return r;
+  settings_.texture_weight = weight;
   return {};
 }
 

@@ -31,6 +31,8 @@ struct Settings {
   render::MouthMode mouth = render::MouthMode::kUser;
   float alpha = 0.001f;          ///< eq. 9
   float pose_damping = 0.f;      ///< 0 follows the head's translation, 1 pins the avatar
+  /// Strength of the expression texture basis (models/texture_basis.txt), 0 = off.
+  float texture_weight = 1.f;
   /// The tracker works on a copy of the camera frame at most this wide (DESIGN.md: ~640).
   int tracking_width = 640;
   /// Per-frame fraction of the way back to the neutral pose once the face is lost
@@ -93,6 +95,10 @@ class Pipeline {
   Result<void> set_mouth(std::string_view mode);
   /// \brief Re-solves the transfer with new eq. 9 alpha and pose damping (a few ms).
   Result<void> set_transfer(float alpha, float pose_damping);
+  /// \brief Strength of the texture basis (0..1), from the next frame on.
+  Result<void> set_texture_weight(float weight);
+  /// \brief The renderer (read-only: its YUYV conversion, texture state).
+  const render::AvatarRenderer& renderer() const { return *renderer_; }
 
  private:
   Pipeline(const Settings& settings, track::Tracker tracker, transfer::Transfer transfer,

@@ -58,6 +58,10 @@ ctl set alpha 0.25 >/dev/null
 check "set/get a live setting" test "$(ctl get alpha)" = 0.25
 ctl set alpha 7 2>"$T/err"
 check "an out-of-range value is refused with the range" grep -q "from 0 to 1" "$T/err"
+ctl set texture_weight 0 >/dev/null
+check "texture_weight is a live setting" test "$(ctl get texture_weight)" = 0
+ctl set texture_weight 1.5 2>"$T/err"
+check "texture_weight out of 0..1 is refused, the value stays" sh -c "grep -q 'out of range' '$T/err' && test \"\$(\"$GUISECTL\" get texture_weight)\" = 0"
 ctl get colour 2>"$T/err"
 check "an unknown key lists the live keys" grep -q "live settings: alpha" "$T/err"
 ctl reload >/dev/null

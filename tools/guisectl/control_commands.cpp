@@ -144,7 +144,7 @@ void add_control(CLI::App& app, int& exit_code) {
   simple(app, exit_code, "pause", "hold the neutral avatar (no camera pixels are used)", "pause", {});
   simple(app, exit_code, "resume", "follow the camera again", "resume", {});
   simple(app, exit_code, "reload", "re-read the config file", "reload", {});
-  simple(app, exit_code, "get", "read a live setting (alpha, log_level, mouth, pose_damping)", "get", {"KEY"});
+  simple(app, exit_code, "get", "read a live setting (alpha, log_level, mouth, pose_damping, texture_weight)", "get", {"KEY"});
   simple(app, exit_code, "set", "change a live setting", "set", {"KEY", "VALUE"});
   simple(app, exit_code, "preview", "show or hide the preview window: on | off", "preview", {"STATE"});
 
