@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/pixel_format.hpp"
@@ -46,9 +47,15 @@ cv::Rect even_blocks(cv::Rect r, cv::Size frame) {
 // bytes equal those of the whole-frame conversion.
 void convert_part(const cv::Mat& bgr, cv::Rect r, std::uint8_t* out, cv::Mat& scratch) {
   if (r.empty()) return;
-  scratch.create(r.height * 3 / 2, r.width, CV_8UC1);
-  cv::cvtColor(bgr(r), scratch, cv::COLOR_BGR2YUV_I420);
-  const std::uint8_t* y_plane = scratch.ptr<std::uint8_t>(0);
+  // A header over the grow-only scratch (set_avatar sized it for the whole frame), so a
+  // region of a new size allocates nothing.
+  const std::size_t need = static_cast<std::size_t>(r.area()) * 3 / 2;
+  if (!scratch.isContinuous() || scratch.total() * scratch.elemSize() < need) {
+    scratch.create(bgr.rows * 3 / 2, bgr.cols, CV_8UC1);
+  }
+  cv::Mat i420(r.height * 3 / 2, r.width, CV_8UC1, scratch.data);
+  cv::cvtColor(bgr(r), i420, cv::COLOR_BGR2YUV_I420);
+  const std::uint8_t* y_plane = i420.ptr<std::uint8_t>(0);
   const std::uint8_t* u_plane = y_plane + static_cast<std::size_t>(r.width) * r.height;
   const std::uint8_t* v_plane = u_plane + static_cast<std::size_t>(r.width / 2) * (r.height / 2);
   const std::size_t stride = static_cast<std::size_t>(bgr.cols) * 2;
@@ -57,7 +64,16 @@ void convert_part(const cv::Mat& bgr, cv::Rect r, std::uint8_t* out, cv::Mat& sc
     const std::uint8_t* u = u_plane + static_cast<std::size_t>(row / 2) * (r.width / 2);
     const std::uint8_t* v = v_plane + static_cast<std::size_t>(row / 2) * (r.width / 2);
     std::uint8_t* d = out + (r.y + row) * stride + static_cast<std::size_t>(r.x) * 2;
-    for (int x = 0; x < r.width / 2; ++x) {
+    int x = 0;
+#if CV_SIMD
+    constexpr int lanes = cv::v_uint8::nlanes;  // pairs of pixels per step
+    for (; x + lanes <= r.width / 2; x += lanes) {
+      cv::v_uint8 y0, y1;
+      cv::v_load_deinterleave(y + 2 * x, y0, y1);
+      cv::v_store_interleave(d + 4 * x, y0, cv::vx_load(u + x), y1, cv::vx_load(v + x));
+    }
+#endif
+    for (; x < r.width / 2; ++x) {
       d[4 * x + 0] = y[2 * x];
       d[4 * x + 1] = u[x];
       d[4 * x + 2] = y[2 * x + 1];

@@ -452,7 +452,21 @@ void TextureSynth::prepare(const TextureBasis& basis, const avatar::Landmarks& f
     warp_piecewise(basis.modes[k], basis.reference, local, basis.triangles, low, modes_[k], ids);
   }
   low_.create(low, CV_32F);
-  delta_.create(low.height * step_, low.width * step_, CV_32F);  // exact factor; box_ <= it
+  row_.assign(static_cast<std::size_t>(low.width), 0.f);
+  // Bilinear up-sampling taps (cv::resize's centre convention, clamped at the edges),
+  // precomputed so apply() allocates nothing.
+  auto taps = [&](int n, int n_low, std::vector<Tap>& out) {
+    out.resize(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) {
+      const float src = (static_cast<float>(i) + 0.5f) / static_cast<float>(step_) - 0.5f;
+      const int i0 = std::clamp(cvFloor(src), 0, n_low - 1);
+      const int i1 = std::min(i0 + 1, n_low - 1);
+      const float w = std::clamp(src - static_cast<float>(i0), 0.f, 1.f);
+      out[static_cast<std::size_t>(i)] = {i0, i1, w};
+    }
+  };
+  taps(box.width, low.width, xtaps_);
+  taps(box.height, low.height, ytaps_);
   box_ = box;
 }
 
@@ -478,17 +492,16 @@ bool TextureSynth::apply(const avatar::Landmarks& target, float weight, const cv
       d[x] = v;
     }
   }
-  if (step_ == 1) {
-    low_.copyTo(delta_);
-  } else {
-    cv::resize(low_, delta_, delta_.size(), 0, 0, cv::INTER_LINEAR);
-  }
   for (int y = 0; y < box_.height; ++y) {
-    const auto* d = delta_.ptr<float>(y);
+    const Tap& ty = ytaps_[static_cast<std::size_t>(y)];
+    const auto* r0 = low_.ptr<float>(ty.i0);
+    const auto* r1 = low_.ptr<float>(ty.i1);
+    for (int u = 0; u < low_.cols; ++u) row_[u] = r0[u] + ty.w * (r1[u] - r0[u]);
     const auto* s = texture.ptr<cv::Vec3b>(box_.y + y) + box_.x;
     auto* o = textured.ptr<cv::Vec3b>(box_.y + y) + box_.x;
     for (int x = 0; x < box_.width; ++x) {
-      const int dv = cvRound(d[x]);
+      const Tap& tx = xtaps_[static_cast<std::size_t>(x)];
+      const int dv = cvRound(row_[tx.i0] + tx.w * (row_[tx.i1] - row_[tx.i0]));
       o[x][0] = cv::saturate_cast<uchar>(s[x][0] + dv);
       o[x][1] = cv::saturate_cast<uchar>(s[x][1] + dv);
       o[x][2] = cv::saturate_cast<uchar>(s[x][2] + dv);

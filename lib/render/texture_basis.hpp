@@ -134,8 +134,14 @@ class TextureSynth {
  private:
   cv::Rect box_;
   int step_ = 1;                        // the modes are kept at 1/step_ of the texture
+  struct Tap {
+    int i0, i1;
+    float w;
+  };
   std::array<cv::Mat, kTextureParams> modes_;  // CV_32F, box_ / step_
-  cv::Mat low_, delta_;                  // CV_32F: box_ / step_, and that times step_
+  cv::Mat low_;                                 // CV_32F, box_ / step_: sum_k w p_k A_k
+  std::vector<float> row_;                      // one up-sampled row of low_
+  std::vector<Tap> xtaps_, ytaps_;              // low_ -> box_ bilinear taps
   TextureParams neutral_{};
   TextureParams last_{};
 };

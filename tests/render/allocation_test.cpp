@@ -8,8 +8,10 @@
 #include <cstdlib>
 #include <new>
 
+#include "core/pixel_format.hpp"
 #include "render/avatar_renderer.hpp"
 #include "render_support.hpp"
+#include "support/data.hpp"
 
 namespace {
 std::atomic<bool> g_counting{false};
@@ -33,7 +35,7 @@ namespace {
 constexpr int kWarmUpFrames = 3, kCountedFrames = 20;
 constexpr long kRemapAllocations = 3;  // per cv::remap call, inside OpenCV
 
-long allocations_per_run(Backend backend, MouthMode mouth) {
+long allocations_per_run(Backend backend, MouthMode mouth, bool texture_and_yuyv = false) {
   // With more threads cv::remap allocates its buffers per stripe; count the one-core case.
   const int threads = cv::getNumThreads();
   cv::setNumThreads(1);
@@ -44,6 +46,11 @@ long allocations_per_run(Backend backend, MouthMode mouth) {
   RenderOptions o;
   o.backend = backend;
   o.mouth = mouth;
+  if (texture_and_yuyv) {
+    auto b = load_texture_basis(guise::test::source_dir() / "models/texture_basis.txt");
+    EXPECT_TRUE(b.ok()) << b.error().message;
+    if (b) o.texture = std::make_shared<const TextureBasis>(std::move(*b));
+  }
   auto r = AvatarRenderer::create(o);
   if (!r) return -1;
   static const avatar::Avatar a = avatar::make_builtin_avatar("cartoon", 512).value();
@@ -62,10 +69,17 @@ long allocations_per_run(Backend backend, MouthMode mouth) {
   poses[0].target = test::rotate(test::open_mouth(in.target, 10), 5);
   poses[1].target = test::rotate(test::open_mouth(in.target, 25), -5, {10, 4});
   poses[1].pupil_rel[0].x += 0.1f;
-  for (int k = 0; k < kWarmUpFrames; ++k) EXPECT_TRUE((*r)->render(poses[k & 1], &oral, out).ok());
+  std::vector<std::uint8_t> yuyv(frame_bytes(PixelFormat::kYuyv, 1280, 720));
+  for (int k = 0; k < kWarmUpFrames; ++k) {
+    EXPECT_TRUE((*r)->render(poses[k & 1], &oral, out).ok());
+    if (texture_and_yuyv) (*r)->convert_yuyv(out, yuyv);
+  }
   g_allocations = 0;
   g_counting = true;
-  for (int k = 0; k < kCountedFrames; ++k) (void)(*r)->render(poses[k & 1], &oral, out);
+  for (int k = 0; k < kCountedFrames; ++k) {
+    (void)(*r)->render(poses[k & 1], &oral, out);
+    if (texture_and_yuyv) (*r)->convert_yuyv(out, yuyv);
+  }
   g_counting = false;
   return g_allocations.load();
 }
@@ -76,6 +90,12 @@ TEST(Allocation, CpuRenderingAllocatesOnlyInsideCvRemap) {
             kCountedFrames * 2 * kRemapAllocations);
   EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kSynthetic),
             kCountedFrames * kRemapAllocations);
+}
+
+TEST(Allocation, TextureBasisAndYuyvConversionAllocateNothing) {
+  // The same budget as without them: only the two cv::remap calls allocate.
+  EXPECT_LE(allocations_per_run(Backend::kCpu, MouthMode::kUser, true),
+            kCountedFrames * 2 * kRemapAllocations);
 }
 
 TEST(Allocation, GlesRenderingAllocatesNothingPerFrameOnOurSide) {

@@ -23,6 +23,7 @@ namespace {
 constexpr double kMinHeldOutExplained = 0.05;
 constexpr float kMeasureTolerance = 1e-4f;  // measures under a similarity, eye-distance units
 constexpr float kSmileWeight = 1.f;
+constexpr double kGlesCpuMad = 2.0;  // grey levels, the bound for the two backends
 
 std::string committed(const char* name) {
   std::ifstream f(guise::test::source_dir() / "models" / name, std::ios::binary);
@@ -227,6 +228,32 @@ TEST(TextureInRenderer, ChangesOnlyTheFaceAndKeepsTheOralCavityAndEyes) {
   cv::minMaxLoc(diff, nullptr, &max_change);
   std::cout << "[ measured ] texture in the render: " << cv::countNonZero(grey)
             << " px changed, at most " << max_change << " grey levels\n";
+}
+
+TEST(TextureInRenderer, GlesMatchesTheCpuWithinTwoGreyLevels) {
+  auto basis = std::make_shared<const TextureBasis>(committed_basis());
+  ASSERT_GT(basis->size, 0);
+  const auto a = avatar::make_builtin_avatar("mask", 512).value();
+  RenderOptions o;
+  o.texture = basis;
+  o.backend = Backend::kGles;
+  auto gles = AvatarRenderer::create(o);
+  if (!gles) GTEST_SKIP() << "EGL/GLES cannot initialise here: " << gles.error().message;
+  o.backend = Backend::kCpu;
+  auto cpu = AvatarRenderer::create(o).value();
+  ASSERT_TRUE((*gles)->set_avatar(a).ok());
+  ASSERT_TRUE(cpu->set_avatar(a).ok());
+  BufferPool pool(o.output.width, o.output.height, CV_8UC3, 2);
+  RenderedFrame fg(*pool.acquire(), 0, 0), fc(*pool.acquire(), 0, 0);
+  // Textured, then neutral again: the GLES texture must get its plain face box back.
+  for (const RenderInput& in : {talking(*cpu, 30), cpu->neutral_input()}) {
+    ASSERT_TRUE((*gles)->render(in, nullptr, fg).ok());
+    ASSERT_TRUE(cpu->render(in, nullptr, fc).ok());
+    EXPECT_EQ((*gles)->last_used_texture(), cpu->last_used_texture());
+    const double d = test::mad(fg.pixels(), fc.pixels());
+    std::cout << "[ measured ] GLES vs CPU with the texture basis: MAD " << d << "\n";
+    EXPECT_LT(d, kGlesCpuMad);
+  }
 }
 
 }  // namespace
