@@ -158,15 +158,8 @@ Result<std::unique_ptr<AvatarRenderer>> AvatarRenderer::create(const RenderOptio
     return make_error(Errc::kInvalidArgument,
                       fmt::format("render.texture_weight {} is outside 0..1", options.texture_weight));
   }
-  r->yuyv_shader_ = shader_yuyv(options.yuyv, r->gles_.get());
-  if (r->yuyv_shader_ && o.width % 2 == 0) {
-    if (auto y = r->gles_->set_yuyv_pass(true); !y) {
-      spdlog::warn("GLES YUYV pass unavailable, converting on the CPU: {}", y.error().message);
-      r->yuyv_shader_ = false;
-    }
-  } else {
-    r->yuyv_shader_ = false;
-  }
+  // The pass itself is switched on by the first convert_yuyv(): nobody else reads it.
+  r->yuyv_shader_ = shader_yuyv(options.yuyv, r->gles_.get()) && o.width % 2 == 0;
   return r;
 }
 
@@ -413,9 +406,18 @@ void AvatarRenderer::convert_yuyv(const RenderedFrame& frame, std::span<std::uin
   const bool last = bgr.data != nullptr && bgr.data == last_out_ && bgr.size() == options_.output &&
                     bgr.cols % 2 == 0 && bgr.rows % 2 == 0 &&
                     out.size() >= frame_bytes(PixelFormat::kYuyv, bgr.cols, bgr.rows);
+  last_yuyv_shader_ = false;
+  if (gles_ && yuyv_shader_ && !gles_->yuyv_pass()) {
+    // From the next frame on; this one is converted on the CPU.
+    if (auto y = gles_->set_yuyv_pass(true); !y) {
+      spdlog::warn("GLES YUYV pass unavailable, converting on the CPU: {}", y.error().message);
+      yuyv_shader_ = false;
+    }
+  }
   if (last && gles_ && gles_yuyv_ready_) {
     gles_yuyv_ready_ = false;
     if (gles_->fetch_yuyv(out)) {
+      last_yuyv_shader_ = true;
       // The eyes and mouth were composited on the CPU after the GPU's pass.
       convert_part(bgr, even_blocks(face_box_, bgr.size()), out.data(), yuyv_scratch_);
       return;

@@ -130,12 +130,15 @@ class AvatarRenderer {
   /// \brief Converts \p frame to YUYV into \p out (frame_bytes(kYuyv, w, h) bytes), the
   /// same bytes as bgr_to_yuyv(). For the frame the last render() wrote on the CPU backend
   /// only its changed rows and columns are converted; the rest comes from the neutral
-  /// frame's YUYV, cached at set_avatar(). With the GLES shader pass the GPU's YUYV is used
-  /// and the face (eyes and mouth, composited on the CPU) converted over it. Any other
-  /// frame is converted whole. Allocation-free after the first call.
+  /// frame's YUYV, cached at set_avatar(). With the GLES shader pass (switched on by the
+  /// first call, used from the next frame) the GPU's YUYV is used and the face (eyes and
+  /// mouth, composited on the CPU) converted over it. Any other frame is converted whole.
+  /// Allocation-free after the first call.
   void convert_yuyv(const RenderedFrame& frame, std::span<std::uint8_t> out);
-  /// \brief Whether convert_yuyv() takes the GLES shader pass's YUYV.
+  /// \brief Whether convert_yuyv() takes the GLES shader pass's YUYV (chosen at create()).
   bool yuyv_in_shader() const { return yuyv_shader_; }
+  /// \brief Whether the last convert_yuyv() took the shader pass's bytes.
+  bool last_yuyv_from_shader() const { return last_yuyv_shader_; }
   /// \brief The part of the last rendered frame that may differ from the neutral texture
   /// (empty after an error).
   cv::Rect last_changed() const { return changed_; }
@@ -167,6 +170,7 @@ class AvatarRenderer {
   cv::Rect face_box_;  // the target landmarks' box, with the compositing margin
   const uchar* last_out_ = nullptr;
   bool yuyv_shader_ = false;
+  bool last_yuyv_shader_ = false;
   bool gles_yuyv_ready_ = false;  // the last GLES warp also packed YUYV
   // Which avatar was prepared: the pipeline may reassign its Avatar in place, so the
   // address alone does not identify it.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <opencv2/core/hal/intrin.hpp>
 
 namespace guise::render {
 
@@ -39,7 +40,13 @@ void fill_triangle_ids(cv::Mat& ids, const cv::Point2f t[3], std::uint16_t id) {
     const int c0 = std::max(0, static_cast<int>(std::ceil(xl))),
               c1 = std::min(ids.cols, static_cast<int>(std::ceil(xr)));
     std::uint16_t* row = ids.ptr<std::uint16_t>(y);
-    for (int x = c0; x < c1; ++x) row[x] = id;
+    int x = c0;
+#if CV_SIMD
+    // Spans are hundreds of pixels on a 720p face; the scalar loop is not vectorised at -O2.
+    const cv::v_uint16 v = cv::vx_setall_u16(id);
+    for (; x + cv::v_uint16::nlanes <= c1; x += cv::v_uint16::nlanes) cv::v_store(row + x, v);
+#endif
+    for (; x < c1; ++x) row[x] = id;
   }
 }
 

@@ -61,6 +61,7 @@ TEST(AvatarRendererYuyv, CpuConversionOfChangedPartsEqualsTheWholeFrameConversio
       EXPECT_FALSE(r->last_changed().empty());
       EXPECT_LT(r->last_changed().area(), o.output.width * o.output.height);
       r->convert_yuyv(f, fast);
+      EXPECT_FALSE(r->last_yuyv_from_shader());
       bgr_to_yuyv(f.pixels(), whole, scratch);
       ASSERT_TRUE(fast == whole) << name << ": the partial conversion differs";
     }
@@ -100,10 +101,14 @@ TEST(AvatarRendererYuyv, ShaderPassMatchesTheCpuConversionOnLlvmpipe) {
   const std::size_t n = frame_bytes(PixelFormat::kYuyv, size.width, size.height);
   std::vector<std::uint8_t> gpu(n), cpu(n);
   cv::Mat scratch;
+  // The first conversion switches the pass on (and converts on the CPU).
+  ASSERT_TRUE(r->render(r->neutral_input(), nullptr, f).ok());
+  r->convert_yuyv(f, gpu);
   for (const auto& in : poses(*r)) {
     auto rendered = r->render(in, nullptr, f);
     ASSERT_TRUE(rendered.ok()) << rendered.error().message;
     r->convert_yuyv(f, gpu);
+    EXPECT_TRUE(r->last_yuyv_from_shader());
     bgr_to_yuyv(f.pixels(), cpu, scratch);
     int max_diff = 0;
     const double d = yuyv_mad(gpu, cpu, &max_diff);
