@@ -80,6 +80,7 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
   settings.smoothing_hz = static_cast<float>(c.tracking.smoothing);
   settings.smoothing_beta = static_cast<float>(c.tracking.smoothing_beta);
+  settings.texture_weight = static_cast<float>(c.render.texture_weight);
   auto pipeline = pipeline::Pipeline::create(settings);
   if (!pipeline) return pipeline.error();
   e->pipeline_ = std::move(*pipeline);
@@ -262,6 +263,9 @@ void Engine::process_loop() {
       }
       if (auto r = pipeline_->set_smoothing(static_cast<float>(c.tracking.smoothing),
                                             static_cast<float>(c.tracking.smoothing_beta)); !r) {
+        spdlog::error("settings: {}", r.error().message);
+      }
+      if (auto r = pipeline_->set_texture_weight(static_cast<float>(c.render.texture_weight)); !r) {
         spdlog::error("settings: {}", r.error().message);
       }
     }
@@ -504,6 +508,8 @@ const LiveKey kLiveKeys[] = {
      [](config::Config& c, double v, const std::string&) { c.tracking.smoothing = v; }, true},
     {"smoothing_beta", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing_beta); },
      [](config::Config& c, double v, const std::string&) { c.tracking.smoothing_beta = v; }, true},
+    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); },
+     [](config::Config& c, double v, const std::string&) { c.render.texture_weight = v; }, true},
 };
 const LiveKey* find_live_key(const std::string& key) {
   for (const auto& k : kLiveKeys) {

@@ -37,6 +37,8 @@ struct Settings {
   /// in Hz, and its gain per eye distance per second of motion.
   float smoothing_hz = 1.f;
   float smoothing_beta = 8.f;
+  /// Strength of the expression texture basis (models/texture_basis.txt), 0 = off.
+  float texture_weight = 1.f;
   /// The tracker works on a copy of the camera frame at most this wide (DESIGN.md: ~640).
   int tracking_width = 640;
   /// Per-frame fraction of the way back to the neutral pose once the face is lost
@@ -103,6 +105,10 @@ class Pipeline {
   void set_background(const render::Background& background);
   /// \brief Changes the landmark smoothing (config tracking.smoothing, smoothing_beta).
   Result<void> set_smoothing(float min_cutoff_hz, float beta);
+  /// \brief Strength of the texture basis (0..1), from the next frame on.
+  Result<void> set_texture_weight(float weight);
+  /// \brief The renderer (read-only: its YUYV conversion, texture state).
+  const render::AvatarRenderer& renderer() const { return *renderer_; }
 
  private:
   Pipeline(const Settings& settings, track::Tracker tracker, transfer::Transfer transfer,

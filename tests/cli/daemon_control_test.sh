@@ -66,6 +66,10 @@ ctl set background "$T/missing.png" 2>"$T/err"
 check "a missing background image: exit 1" test $? = 1
 check "a missing background image is named; the old background stays" \
   sh -c "grep -q missing.png '$T/err' && [ \"\$(\"$GUISECTL\" get background)\" = '#00b140' ]"
+ctl set texture_weight 0 >/dev/null
+check "texture_weight is a live setting" test "$(ctl get texture_weight)" = 0
+ctl set texture_weight 1.5 2>"$T/err"
+check "texture_weight out of 0..1 is refused, the value stays" sh -c "grep -q 'out of range' '$T/err' && test \"\$(\"$GUISECTL\" get texture_weight)\" = 0"
 ctl get colour 2>"$T/err"
 check "an unknown key lists the live keys" grep -q "live settings: alpha" "$T/err"
 ctl reload >/dev/null
