@@ -18,6 +18,32 @@ constexpr std::size_t kOutputPoolSize = 4;
 // Eye openness relative to the user's neutral is clamped to this (wide-eyed surprise).
 constexpr float kMaxRelativeOpenness = 1.4f;
 
+// The synthesised pupil stays this far (eye-frame units) from the eye's centre: beyond it
+// the iris would be clipped away by the lids.
+constexpr float kMaxGazeX = 0.35f, kMaxGazeY = 0.2f;
+
+// The tracker's smoothed pupil (eye-corner frame: origin at the outer corner, x towards
+// the inner one) in the renderer's eye frame (origin between the corners, x along 36->39
+// or 42->45, i.e. towards image right for both eyes).
+cv::Point2f render_eye_frame(const track::EyeState& eye, int e) {
+  const float x = eye.pupil_rel.x(), y = eye.pupil_rel.y();
+  return e == 0 ? cv::Point2f(x - 0.5f, y) : cv::Point2f(0.5f - x, y);
+}
+
+// Framing keep shows the avatar's whole picture as it is, like the user's own camera
+// view: the head then moves and scales 1:1 with the user's. The cropped framings
+// (portrait, letterbox) damp both so the face stays framed.
+transfer::TransferOptions transfer_options(const Settings& settings) {
+  transfer::TransferOptions o;
+  o.alpha = settings.alpha;
+  if (settings.framing == render::Framing::kKeep) {
+    o.translation_gain = 1.f;
+    o.scale_gain = 1.f;
+  }
+  o.translation_gain *= 1.f - std::clamp(settings.pose_damping, 0.f, 1.f);
+  return o;
+}
+
 template <typename M>
 M lerp(const M& a, const M& b, float t) {
   return a + (b - a) * t;
@@ -41,9 +67,7 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   }
   auto tracker = track::Tracker::create();
   if (!tracker) return tracker.error();
-  transfer::TransferOptions topts;
-  topts.alpha = settings.alpha;
-  topts.translation_gain *= 1.f - std::clamp(settings.pose_damping, 0.f, 1.f);
+  const transfer::TransferOptions topts = transfer_options(settings);
   auto transfer = transfer::Transfer::create({}, topts);
   if (!transfer) return transfer.error();
   render::RenderOptions ropts;
@@ -79,6 +103,7 @@ Result<void> Pipeline::use_avatar(avatar::Avatar avatar) {
   transfer_ = std::move(candidate);
   avatar_ = std::move(next);
   const render::RenderInput neutral = renderer_->neutral_input();
+  avatar_gaze_ = neutral.pupil_rel;
   if (face_.ok) {
     input_.avatar = neutral.avatar;
     drive_from_face(face_);
@@ -93,6 +118,7 @@ void Pipeline::recalibrate() {
   neutral_captured_ = false;
   user_neutral_.reset();
   openness_samples_ = 0;
+  gaze_samples_ = {0, 0};
 }
 
 Result<void> Pipeline::set_mouth(std::string_view mode) {
@@ -108,10 +134,10 @@ Result<void> Pipeline::set_transfer(float alpha, float pose_damping) {
     return make_error(Errc::kInvalidArgument,
                       fmt::format("alpha {} and pose damping {} must be within 0..1", alpha, pose_damping));
   }
-  transfer::TransferOptions o;
-  o.alpha = alpha;
-  o.translation_gain *= 1.f - pose_damping;
-  auto t = transfer::Transfer::create({}, o);
+  Settings next = settings_;
+  next.alpha = alpha;
+  next.pose_damping = pose_damping;
+  auto t = transfer::Transfer::create({}, transfer_options(next));
   if (!t) return t.error();
   if (auto r = t->register_avatar(*avatar_); !r) return r.error();
   if (user_neutral_) {
@@ -140,9 +166,15 @@ void Pipeline::drive_from_face(const track::FaceState& face) {
   input_.target = renderer_->to_output(transfer_.apply(face));
   for (int e = 0; e < 2; ++e) {
     const auto& eye = face.eyes[e];
+    // The tracker's smoothed relative pupil: pupil_px is unsmoothed and belongs to the
+    // raw landmarks, so measuring it against the smoothed points would add the smoothing
+    // lag of the eye corners (head motion) to the gaze.
     if (eye.pupil_ok) {
-      input_.pupil_rel[e] = render::pupil_relative(
-          face.points, e, cv::Point2f(eye.pupil_px.x(), eye.pupil_px.y()));
+      const cv::Point2f user = render_eye_frame(eye, e);
+      const cv::Point2f rest = gaze_samples_[e] > 0 ? neutral_gaze_[e] : user;
+      const cv::Point2f g = avatar_gaze_[e] + (user - rest);
+      input_.pupil_rel[e] = {std::clamp(g.x, -kMaxGazeX, kMaxGazeX),
+                             std::clamp(g.y, -kMaxGazeY, kMaxGazeY)};
     }
     input_.eye_openness[e] =
         std::clamp(eye.openness / std::max(neutral_openness_[e], 1e-3f), 0.f, kMaxRelativeOpenness);
@@ -197,6 +229,11 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
       ++openness_samples_;
       for (int e = 0; e < 2; ++e) {
         neutral_openness_[e] += (face_.eyes[e].openness - neutral_openness_[e]) / openness_samples_;
+        if (face_.eyes[e].pupil_ok) {
+          ++gaze_samples_[e];
+          neutral_gaze_[e] += (render_eye_frame(face_.eyes[e], e) - neutral_gaze_[e]) *
+                              (1.f / static_cast<float>(gaze_samples_[e]));
+        }
       }
     }
     if (capture_.add(face_)) {

@@ -116,6 +116,11 @@ class Pipeline {
   std::optional<transfer::UserNeutral> user_neutral_;
   std::array<float, 2> neutral_openness_{0.3f, 0.3f};
   int openness_samples_ = 0;
+  /// The user's resting pupil position (render eye frame) over the same calm frames, so
+  /// the avatar's pupils sit where its own do while the user looks as usual.
+  std::array<cv::Point2f, 2> neutral_gaze_{};
+  std::array<int, 2> gaze_samples_{0, 0};
+  std::array<cv::Point2f, 2> avatar_gaze_{};  ///< the avatar's own pupils (neutral_input())
 
   cv::Mat gray_, gray_full_;
   TimestampNs gray_time_ = 0;
