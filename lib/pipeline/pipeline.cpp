@@ -237,7 +237,12 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
       }
     }
     if (capture_.add(face_)) {
-      if (auto n = capture_.result(); n && transfer_.register_user(*n)) {
+      auto n = capture_.result();
+      // Only the neutral SHAPE is refined: the head's reference pose stays the one the
+      // avatar has followed since the first face, else the avatar would jump when the
+      // capture completes (4 px in a 176x144 self-reenactment, for good).
+      if (n && user_neutral_) n->pose = user_neutral_->pose;
+      if (n && transfer_.register_user(*n)) {
         user_neutral_ = *n;
         neutral_captured_ = true;
       }

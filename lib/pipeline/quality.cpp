@@ -18,9 +18,10 @@
 namespace guise::pipeline::quality {
 
 namespace {
-// Frames shorter than this are upscaled (by a whole factor) before detection, so a face
-// of a third of the height reaches dlib's 80 px HOG window.
-constexpr int kMinDetectRows = 288;
+// Frames shorter than this are upscaled (by a whole factor) before detection, so that
+// the carphone face (44 px of 144 rows) reaches well past dlib's 80 px HOG window: at 3x
+// the detector finds 116 of its 120 frames, at 2x 115.
+constexpr int kMinDetectRows = 432;
 // The face is measured resampled so its detector box is this many pixels wide, with this
 // fraction of the box as context on each side.
 constexpr double kMeasureSide = 200.0;
