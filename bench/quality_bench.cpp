@@ -20,10 +20,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <string>
-
-#include <opencv2/imgcodecs.hpp>
 
 #include "avatar/import.hpp"
 #include "pipeline/quality.hpp"
@@ -38,8 +37,9 @@ constexpr int kOutputWidth = 640, kOutputHeight = 480;
 std::filesystem::path data_path(const std::string& name) {
   const char* cache = std::getenv("GUISE_CACHE");
   const char* home = std::getenv("HOME");
-  std::filesystem::path root = cache && *cache ? std::filesystem::path(cache)
-                                               : std::filesystem::path(home ? home : "/root") / ".cache/guise";
+  std::filesystem::path root = cache && *cache
+                                   ? std::filesystem::path(cache)
+                                   : std::filesystem::path(home ? home : "/root") / ".cache/guise";
   return root / "data" / name;
 }
 
@@ -92,8 +92,9 @@ void dump(const std::string& name, const std::vector<quality::Features>& driver,
   std::replace(file.begin(), file.end(), '/', '_');
   FILE* f = std::fopen((std::filesystem::path(dir) / (file + ".csv")).c_str(), "w");
   if (!f) return;
-  std::fprintf(f, "frame,d_found,d_mouth,d_eyes,d_roll,d_yaw,d_gaze,d_dark,o_found,o_mouth,o_eyes,"
-                  "o_roll,o_yaw,o_gaze,o_dark\n");
+  std::fprintf(f,
+               "frame,d_found,d_mouth,d_eyes,d_roll,d_yaw,d_gaze,d_dark,o_found,o_mouth,o_eyes,"
+               "o_roll,o_yaw,o_gaze,o_dark\n");
   for (std::size_t i = 0; i < output.size() && i < driver.size(); ++i) {
     const auto& d = driver[i];
     const auto& o = output[i];
@@ -148,7 +149,8 @@ void BM_Quality(benchmark::State& state, std::string name, bool naive) {
     if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
       for (int i : {0, 58, 76, 112}) {
         cv::imwrite(std::string(dir) + "/" + name + (naive ? "_naive_" : "_guise_") +
-                        std::to_string(i) + ".png", output[i]);
+                        std::to_string(i) + ".png",
+                    output[i]);
       }
     }
     report(state, quality::compare(sh.driver_features, features));
@@ -189,7 +191,8 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
            quality::measure_all(*sh.landmarker, output));
       for (int i : {0, 30, 58, 90}) {
         cv::imwrite(std::string(dir) + "/self_" + (naive ? "naive_" : "guise_") +
-                        std::to_string(i) + ".png", output[i]);
+                        std::to_string(i) + ".png",
+                    output[i]);
       }
     }
     double psnr = 0, ssim = 0;

@@ -1,13 +1,13 @@
 #include "pipeline/quality.hpp"
 
-#include <algorithm>
-#include <cmath>
-#include <exception>
-
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/image_processing/shape_predictor.h>
 #include <dlib/serialize.h>
 #include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
 #include <opencv2/imgproc.hpp>
 
 #include "io/open.hpp"
@@ -76,7 +76,8 @@ Features features_of(const cv::Mat& gray, const track::Shape2D& p) {
     for (auto& q : poly) q -= r.tl();
     // fillPoly also draws the outline, so a closed mouth still measures its lip line.
     cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255));
-    if (cv::countNonZero(mask) > 0) f.darkness = 255.f - static_cast<float>(cv::mean(gray(r), mask)[0]);
+    if (cv::countNonZero(mask) > 0)
+      f.darkness = 255.f - static_cast<float>(cv::mean(gray(r), mask)[0]);
   }
   return f;
 }
@@ -119,14 +120,14 @@ Features Landmarker::measure(const cv::Mat& bgr) {
   const track::detail::GrayView view(m.up);
   const std::vector<dlib::rectangle> dets = m.detector(view);
   if (dets.empty()) return {};
-  const auto best = std::max_element(dets.begin(), dets.end(), [](const auto& a, const auto& b) {
-    return a.area() < b.area();
-  });
+  const auto best = std::max_element(
+      dets.begin(), dets.end(), [](const auto& a, const auto& b) { return a.area() < b.area(); });
   // The predictor and eq. 19 see the face resampled to kMeasureSide (dlib returns whole
   // pixels, coarse on a 44 px face; a 5 px eye holds too few pixels to weigh).
   const double side = std::max<double>(1.0, best->width()) / k;
   const double z = kMeasureSide / side;
-  const double bx = best->left() / static_cast<double>(k), by = best->top() / static_cast<double>(k);
+  const double bx = best->left() / static_cast<double>(k),
+               by = best->top() / static_cast<double>(k);
   const double ox = bx - kMeasureMargin * side, oy = by - kMeasureMargin * side;
   const int crop = static_cast<int>(std::lround(kMeasureSide * (1 + 2 * kMeasureMargin)));
   const cv::Matx23d a(z, 0, -z * ox, 0, z, -z * oy);

@@ -6,9 +6,8 @@
 
 #include <filesystem>
 #include <memory>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "avatar/avatar.hpp"
 #include "core/result.hpp"
@@ -24,13 +23,14 @@ namespace guise::pipeline::quality {
 /// \brief What the independent landmarker measures on one frame.
 struct Features {
   bool found = false;
-  cv::Rect box;                                ///< detector box, frame pixels
+  cv::Rect box;                                    ///< detector box, frame pixels
   track::Shape2D points = track::Shape2D::Zero();  ///< frame pixels
   float mouth = 0;     ///< mean inner-lip gap (61-67, 62-66, 63-65) / eye-centre distance
   float eyes = 0;      ///< mean lid opening of both eyes (track::estimate_eye)
   float roll_deg = 0;  ///< angle of the eye-centre line, clockwise on screen
   float yaw = 0;       ///< 2D proxy: (|nose-jaw1| - |nose-jaw15|) / their sum
-  float gaze = 0;      ///< pupil (eq. 19) x in the eye-corner frame, towards image right, mean of both eyes
+  /// Pupil (eq. 19) x in the eye-corner frame, towards image right, mean of both eyes.
+  float gaze = 0;
   bool gaze_ok = false;
   float darkness = 0;  ///< mean 255 - grey inside the inner-lip polygon (60-67)
 };
@@ -64,9 +64,9 @@ double pearson(const std::vector<double>& a, const std::vector<double>& b);
 /// \brief Per-feature correlations between driver and output over the frames where the
 /// landmarker found both faces.
 struct Scores {
-  int frames = 0;   ///< output frames measured
-  int found = 0;    ///< output frames with a face
-  int paired = 0;   ///< frames with a face in both
+  int frames = 0;  ///< output frames measured
+  int found = 0;   ///< output frames with a face
+  int paired = 0;  ///< frames with a face in both
   double mouth = 0, eyes = 0, roll = 0, yaw = 0;
   double gaze = 0;      ///< over frames where both pupils were weighed
   double darkness = 0;  ///< output mouth darkness against the DRIVER's mouth opening
