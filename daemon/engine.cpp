@@ -151,12 +151,20 @@ void Engine::capture_loop() {
       }
       // Nobody may hold a frame of the old device while it is reopened (its pool may go).
       camera_slot_.clear_and_wait_idle([this] { return stop_.load(); });
+      const io::SourceInfo before = source_->info();
       if (auto r = restart ? source_->restart() : source_->reopen(); r) {
         lost = false;
         restart = false;
         last_reopen_error.clear();
         last_frame = monotonic_now_ns();
-        spdlog::info("camera: reopened {}", source_->info().description);
+        const io::SourceInfo now_info = source_->info();
+        spdlog::info("camera: reopened {}", now_info.description);
+        if (now_info.width != before.width || now_info.height != before.height) {
+          // The tracker starts again at the new size; the sinks never see a change.
+          spdlog::info("camera: now {}x{} (was {}x{}); the output stays {}x{}", now_info.width,
+                       now_info.height, before.width, before.height,
+                       options_.config.output.width, options_.config.output.height);
+        }
       } else {
         // Said once per distinct reason, so the log shows why the camera stays away.
         if (r.error().message != last_reopen_error) {

@@ -113,6 +113,14 @@ std::optional<std::string> pick_reopen_device(std::span<const DeviceCaps> device
   return std::nullopt;
 }
 
+std::vector<DeviceCaps> without_stale_loopbacks(std::span<const DeviceCaps> devices) {
+  std::vector<DeviceCaps> out;
+  for (const auto& d : devices) {
+    if (!d.loopback_without_producer()) out.push_back(d);
+  }
+  return out;
+}
+
 bool DeviceCaps::capture() const { return (device_caps & V4L2_CAP_VIDEO_CAPTURE) != 0; }
 bool DeviceCaps::capture_mplane() const {
   return !capture() && (device_caps & V4L2_CAP_VIDEO_CAPTURE_MPLANE) != 0;

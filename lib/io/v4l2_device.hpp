@@ -32,6 +32,11 @@ struct DeviceCaps {
   bool output() const;          ///< video output
   bool streaming() const;
   bool loopback() const { return driver == kLoopbackDriver; }
+  /// \brief A v4l2loopback node offering Video Capture and Video Output at once. On a
+  /// node with exclusive_caps=1 that means its producer has gone while a reader held it:
+  /// the node keeps the old producer's format, with nobody writing, until the last
+  /// opener closes. (With exclusive_caps=0 every node says both, always.)
+  bool loopback_without_producer() const { return loopback() && capture() && output(); }
   /// \brief "/dev/video0 (HD Webcam, uvcvideo)".
   std::string describe() const;
 };
@@ -73,6 +78,12 @@ std::optional<std::string> pick_reopen_device(std::span<const DeviceCaps> device
                                               const std::string& card,
                                               const std::string& bus_info,
                                               const std::string& old_path);
+
+/// \brief \p devices less the exclusive_caps=1 loopback nodes whose producer has gone
+/// (loopback_without_producer()): reopening one would hold its stale format and keep a
+/// new producer from setting another (v4l2loopback 0.12 fixes the format while anyone
+/// holds the node). Only for a camera seen as an exclusive_caps=1 node before. Pure.
+std::vector<DeviceCaps> without_stale_loopbacks(std::span<const DeviceCaps> devices);
 
 /// \brief strerror() of \p err as a std::string.
 std::string errno_string(int err);

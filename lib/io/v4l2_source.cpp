@@ -184,6 +184,7 @@ Result<void> V4l2Source::start(const std::string& path) {
   bytesperline_ = f.fmt.pix.bytesperline;
   card_ = caps->card;
   bus_info_ = caps->bus_info;
+  if (caps->loopback() && !caps->output()) exclusive_loopback_ = true;
   if (!pool_ || pool_->width() != width || pool_->height() != height) {
     if (pool_) retired_pools_.push_back(std::move(pool_));
     pool_ = std::make_unique<BufferPool>(width, height, CV_8UC3, kPoolFrames);
@@ -366,9 +367,29 @@ Result<CameraFrame> V4l2Source::deliver(std::uint32_t index, std::uint32_t bytes
 }
 
 Result<std::string> V4l2Source::resolve_for_reopen() const {
-  if (!target_.empty() && target_.front() != '/') return resolve_target(target_);
+  auto devices = v4l2::scan_devices();
   const std::string old = path();
-  if (auto p = v4l2::pick_reopen_device(v4l2::scan_devices(), card_, bus_info_, old)) return *p;
+  bool stale = false;
+  if (exclusive_loopback_) {
+    // After a stall the producer may be gone and a new one waiting to set another size,
+    // which it can do only once nobody holds the node: don't take the old format back.
+    stale = std::any_of(devices.begin(), devices.end(), [&](const v4l2::DeviceCaps& d) {
+      return d.path == old && d.loopback_without_producer();
+    });
+    devices = v4l2::without_stale_loopbacks(devices);
+  }
+  if (!target_.empty() && target_.front() != '/') {
+    if (auto p = v4l2::find_by_card(devices, target_)) return *p;
+  } else if (auto p = v4l2::pick_reopen_device(devices, card_, bus_info_, old)) {
+    return *p;
+  }
+  if (stale) {
+    return make_error(Errc::kNotFound,
+                      fmt::format("camera '{}' ({}) is a v4l2loopback device whose producer has "
+                                  "gone: it keeps the old format with nobody writing; waiting "
+                                  "for a program to stream to it again",
+                                  card_, old));
+  }
   return make_error(Errc::kNotFound,
                     fmt::format("camera '{}' (was {}) is not back yet; {}", card_, old,
                                 v4l2::describe_cameras()));

@@ -55,6 +55,9 @@ class V4l2Source final : public Source {
   std::string target_;  // as the user gave it
   CaptureRequest request_;
   std::string card_, bus_info_;  // identity of the device, to find it again after unplug
+  // Seen as a v4l2loopback node with exclusive_caps=1 (capture only while a producer
+  // streams): a reopen then waits for a producer rather than take the node's stale format.
+  bool exclusive_loopback_ = false;
 
   UniqueFd fd_;
   UniqueFd wake_;  // eventfd: interrupt() makes poll() return

@@ -124,6 +124,7 @@ Result<void> Pipeline::set_transfer(float alpha, float pose_damping) {
 }
 
 void Pipeline::acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t) {
+  if (gray.size() != gray_.size()) return;  // a frame of the camera's previous size
   face_ = tracker_.acquire(gray, box, t);
 }
 
@@ -171,6 +172,12 @@ Result<RenderedFrame> Pipeline::render(const render::OralCavityInput* oral, Time
 Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
   // The tracker's copy: gray, at most tracking_width wide (allocation-free once sized).
   const cv::Mat& bgr = camera.pixels();
+  if (bgr.size() != camera_size_) {
+    // The camera switched resolution: the last face's coordinates and the re-detection
+    // template belong to the old size. Find the face again; the avatar eases meanwhile.
+    if (!camera_size_.empty()) tracker_.reset();
+    camera_size_ = bgr.size();
+  }
   tracking_scale_ = std::min(1.f, static_cast<float>(settings_.tracking_width) /
                                       static_cast<float>(std::max(1, bgr.cols)));
   if (tracking_scale_ < 1.f) {

@@ -54,7 +54,9 @@ class Pipeline {
   static Result<std::unique_ptr<Pipeline>> create(const Settings& settings);
 
   /// \brief Renders the avatar driven by \p camera. Camera pixels reach the result only
-  /// through the oral-cavity compositor, gated by the tracker's confidence.
+  /// through the oral-cavity compositor, gated by the tracker's confidence. A camera frame
+  /// of another size than the last (the camera switched resolution) restarts tracking:
+  /// the face is detected again at the new size; the output size never changes.
   Result<RenderedFrame> process(const CameraFrame& camera);
   /// \brief The avatar in its neutral pose (no face yet, camera stalled, paused); resets
   /// the eased pose so the next face starts from neutral.
@@ -80,6 +82,8 @@ class Pipeline {
   const cv::Mat& tracking_image() const { return gray_; }
   TimestampNs tracking_time() const { return gray_time_; }
   /// \brief Starts tracking from a detector box found in \p gray (tracking-image pixels).
+  /// Ignored when \p gray is not the size of the current tracking image: the detector
+  /// looked at a frame from before the camera switched resolution.
   void acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t);
 
   const std::string& avatar_name() const { return avatar_->name; }
@@ -120,6 +124,7 @@ class Pipeline {
   cv::Mat gray_, gray_full_;
   TimestampNs gray_time_ = 0;
   float tracking_scale_ = 1.f;  ///< tracking-image pixels per camera pixel
+  cv::Size camera_size_;        ///< of the last camera frame; a change restarts tracking
   track::FaceState face_;
   render::RenderInput input_;   ///< the pose shown; eased to neutral when the face is lost
   avatar::Landmarks user_points_;  ///< camera coordinates, for the oral cavity

@@ -86,6 +86,35 @@ TEST(V4l2Device, ReopenPrefersSameBusThenSameCardThenOldPath) {
   EXPECT_EQ(pick_reopen_device(meta_only, "HD Webcam", "usb-1", "/dev/video0"), std::nullopt);
 }
 
+TEST(V4l2Device, ReopenWaitsForALoopbackProducerRatherThanTakeTheStaleFormat) {
+  // exclusive_caps=1: capture only while a producer streams; capture and output at once
+  // when the producer left while a reader held the node (the old format, nobody writing).
+  const std::string lb(kLoopbackDriver);
+  const std::string bus = "platform:v4l2loopback-000";
+  const auto streaming = node("/dev/video10", "vm-camera", bus, kCapture, lb);
+  const auto stale = node("/dev/video10", "vm-camera", bus, kCapture | kOutput, lb);
+  const auto idle = node("/dev/video10", "vm-camera", bus, kOutput, lb);
+  EXPECT_FALSE(streaming.loopback_without_producer());
+  EXPECT_TRUE(stale.loopback_without_producer());
+  EXPECT_FALSE(idle.loopback_without_producer());
+  EXPECT_FALSE(node("/dev/video0", "HD Webcam", "usb-1", kCapture | kOutput)
+                   .loopback_without_producer()) << "only v4l2loopback nodes";
+
+  const std::vector<DeviceCaps> with_stale = {node("/dev/video0", "HD Webcam", "usb-1", kCapture),
+                                              stale};
+  const auto fresh = without_stale_loopbacks(with_stale);
+  ASSERT_EQ(fresh.size(), 1u);
+  EXPECT_EQ(fresh[0].path, "/dev/video0");
+  EXPECT_EQ(pick_reopen_device(fresh, "vm-camera", bus, "/dev/video10"), std::nullopt);
+  // ... the producer left, then nobody held the node: output only, still not a camera
+  EXPECT_EQ(pick_reopen_device(std::vector<DeviceCaps>{idle}, "vm-camera", bus, "/dev/video10"),
+            std::nullopt);
+  // ... a producer streams again (at whatever size): the camera is back
+  const std::vector<DeviceCaps> back = {streaming};
+  EXPECT_EQ(pick_reopen_device(without_stale_loopbacks(back), "vm-camera", bus, "/dev/video10"),
+            "/dev/video10");
+}
+
 TEST(V4l2Device, OpenNodeExplainsMissingAndNonDevices) {
   auto missing = open_node("/dev/video-guise-missing");
   ASSERT_FALSE(missing.ok());

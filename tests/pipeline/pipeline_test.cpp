@@ -40,6 +40,61 @@ TEST(Pipeline, OutputIsTheAvatarNeverTheCamera) {
   EXPECT_EQ(n, 120);
 }
 
+// The camera switching resolution mid-stream (a v4l2loopback producer, a camera reopened
+// at another mode): the output keeps its size and the face is found again at the new size.
+constexpr int kFramesPerSize = 30;
+constexpr int kReacquireFrames = 5;       // inline detection finds the face at once
+constexpr double kHalfSizeTolerance = 0.15;  // eye distance ratio after halving the camera
+
+double eye_span(const track::FaceState& f) {
+  const Eigen::RowVector2f l = f.points.middleRows(36, 6).colwise().mean();
+  const Eigen::RowVector2f r = f.points.middleRows(42, 6).colwise().mean();
+  return (l - r).norm();
+}
+
+TEST(Pipeline, CameraSwitchingResolutionKeepsTheOutputAndFindsTheFaceAgain) {
+  Settings s;
+  s.output = {352, 288, 30, PixelFormat::kI420};
+  auto p = Pipeline::create(s);
+  ASSERT_TRUE(p.ok()) << p.error().message;
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  ASSERT_TRUE(src.ok());
+  BufferPool big(640, 480, CV_8UC3, 1), small(320, 240, CV_8UC3, 1);
+  double span_big = 0;
+  int ok_after_switch = -1;
+  for (int n = 0; n < 2 * kFramesPerSize; ++n) {
+    auto cam = (*src)->read(std::chrono::milliseconds(1000));
+    ASSERT_TRUE(cam.ok());
+    BufferPool& pool = n < kFramesPerSize ? big : small;
+    CameraFrame frame(*pool.acquire(), cam->sequence(), cam->timestamp());
+    cv::Mat& px = frame.mutable_pixels(CaptureAccess::key());
+    cv::resize(cam->pixels(), px, px.size(), 0, 0, cv::INTER_AREA);
+    auto out = (*p)->process(frame);
+    ASSERT_TRUE(out.ok()) << "frame " << n << ": " << out.error().message;
+    EXPECT_EQ(out->width(), 352);
+    EXPECT_EQ(out->height(), 288);
+    const auto& face = (*p)->face();
+    if (n == kFramesPerSize - 1) {
+      ASSERT_TRUE(face.ok) << "no face at 640x480: " << face.reason;
+      span_big = eye_span(face);
+    }
+    if (n >= kFramesPerSize && face.ok && ok_after_switch < 0) {
+      ok_after_switch = n - kFramesPerSize;
+      EXPECT_NEAR(eye_span(face) / span_big, 0.5, kHalfSizeTolerance);
+      EXPECT_EQ((*p)->tracking_image().size(), cv::Size(320, 240));
+    }
+  }
+  ASSERT_GE(ok_after_switch, 0) << "the face was not found again at 320x240";
+  EXPECT_LT(ok_after_switch, kReacquireFrames);
+
+  // A detection that ran on a frame of the old size arrives late: it must not seed the
+  // tracker with coordinates of the old size.
+  const Eigen::MatrixXf before = (*p)->face().points;
+  cv::Mat old_gray(480, 640, CV_8UC1, cv::Scalar(128));
+  (*p)->acquire(cv::Rect(200, 150, 160, 160), old_gray, 0);
+  EXPECT_EQ(((*p)->face().points - before).norm(), 0.f);
+}
+
 TEST(Pipeline, FailedAvatarSwitchKeepsTheCurrentAvatar) {
   Settings s;
   s.output = {64, 64, 30, PixelFormat::kI420};

@@ -40,29 +40,50 @@ grep_fmt() {  # FILE W H FOURCC: v4l2-ctl's format listing shows that size and f
   grep -Eq "Width/Height *: $2/$3" "$1" && grep -Eq "Pixel Format *: '$4'" "$1"
 }
 wait_capture() { bin/vmtool caps "$1" "$2" >/dev/null; }  # DEV TIMEOUT_S
+wait_log() {  # PATTERN FILE TIMEOUT_S: until a line of FILE matches PATTERN (grep -E)
+  local end=$(($(date +%s) + $3))
+  until grep -Eq "$1" "$2" 2>/dev/null; do
+    [ "$(date +%s)" -lt $end ] || return 1
+    sleep 0.2
+  done
+}
 
 # --- the camera: vmtool writes the clip's frames (made on the host), looped -----------
 CAM_PID=
-start_camera() {  # yuyv|mjpeg W H
-  if [ "$1" = mjpeg ]; then
-    ( exec bin/vmtool camera $CAM mjpeg "$2" "$3" $CAM_FPS /tmp/cam-mjpeg/*.jpg ) 2>>"$R/camera.log" &
+start_camera() {  # yuyv|mjpeg W H [vmtool camera options]
+  local kind=$1 w=$2 h=$3
+  shift 3
+  if [ "$kind" = mjpeg ]; then
+    ( exec bin/vmtool camera "$@" $CAM mjpeg "$w" "$h" $CAM_FPS /tmp/cam-mjpeg/*.jpg ) 2>>"$R/camera.log" &
   else
-    ( exec bin/vmtool camera $CAM yuyv "$2" "$3" $CAM_FPS "/tmp/cam-$2x$3.yuyv" ) 2>>"$R/camera.log" &
+    ( exec bin/vmtool camera "$@" $CAM yuyv "$w" "$h" $CAM_FPS "/tmp/cam-${w}x$h.yuyv" ) 2>>"$R/camera.log" &
   fi
   CAM_PID=$!
-  note "camera producer: $1 $2x$3 at $CAM_FPS fps (pid $CAM_PID)"
+  note "camera producer: $kind ${w}x$h at $CAM_FPS fps (pid $CAM_PID)"
 }
-switch_camera() {  # W H TIMEOUT_S: a new producer at another size, retried until it can
-  # set its format: v4l2loopback keeps the format while anyone (the daemon) holds the
-  # device open, so this succeeds only once the daemon lets go of the stalled camera
-  local end=$(($(date +%s) + $3))
+switch_camera() {  # W H RETRY_S: a new producer at another size. v4l2loopback keeps the
+  # format while anyone holds the device open, so the producer asks for the new size again
+  # (closing the device between tries) until the daemon has let go of the stalled camera
+  # (3 stall timeouts); it says so in its --ready file once it streams at the new size.
+  local ready=/tmp/camera.ready t0
+  t0=$(now)
+  rm -f $ready
   CAM_SWITCHED=0
+  start_camera yuyv "$1" "$2" --retry "$3" --ready $ready
+  # the retries start once the frames are loaded: seconds under TCG on a loaded host
+  local end=$(($(date +%s) + $3 + 60))
   while [ "$(date +%s)" -lt $end ]; do
-    start_camera yuyv "$1" "$2"
-    sleep 1
-    if kill -0 "$CAM_PID" 2>/dev/null; then CAM_SWITCHED=1; return 0; fi
-    wait "$CAM_PID" 2>/dev/null
+    if [ -f $ready ]; then
+      CAM_SWITCHED=1
+      note "camera producer streams $(cat $ready) after $(elapsed "$t0") s"
+      return 0
+    fi
+    kill -0 "$CAM_PID" 2>/dev/null || break
+    sleep 0.2
   done
+  kill "$CAM_PID" 2>/dev/null
+  wait "$CAM_PID" 2>/dev/null
+  note "camera producer could not switch to $1x$2 ($(tail -1 "$R/camera.log"))"
   CAM_PID=
   return 1
 }

@@ -6,10 +6,14 @@
 //
 //   vmtool caps DEV [WAIT_S]        card and device caps; with WAIT_S, waits until the
 //                                   device offers Video Capture (exit 1 if it never does)
-//   vmtool camera DEV yuyv W H FPS FILE        writes FILE's W*H*2-byte frames, looped,
-//   vmtool camera DEV mjpeg W H FPS JPEG...    or the JPEG files, at FPS, until SIGTERM;
-//                                   exit 3 when the device holds another format; what a
-//                                   camera driver does for its reader, with write() I/O
+//   vmtool camera [--retry S] [--ready FILE] DEV yuyv W H FPS FILE
+//   vmtool camera [--retry S] [--ready FILE] DEV mjpeg W H FPS JPEG...
+//                                   writes FILE's W*H*2-byte frames, looped, or the JPEG
+//                                   files, at FPS, until SIGTERM; what a camera driver
+//                                   does for its reader, with write() I/O. Exit 3 when
+//                                   the device holds another format; with --retry, asks
+//                                   again (closing the device in between) for S seconds
+//                                   first. --ready: FILE gets "WxH FOURCC" once streaming
 //   vmtool grab DEV N PREFIX        mmap-streams N frames (or until SIGTERM) of a YUYV
 //                                   device; writes PREFIX.times ("unix_time bytes" per
 //                                   frame, flushed each frame), PREFIX.small (the Y plane
@@ -98,8 +102,42 @@ int caps(const char* dev, double wait_s) {
 }
 
 // --- camera: a producer writing frames to a v4l2loopback device -------------------------
+// Opens DEV and sets the output format. v4l2loopback 0.12 answers S_FMT with the format it
+// already has while anyone holds the device open, the asker included: so a producer that
+// waits for a reader to let go must close the device between tries, or it holds the old
+// format itself. Returns the fd, -3 while the format is held, -2 on other errors.
+int open_producer(const char* dev, unsigned w, unsigned h, unsigned want, bool quiet) {
+  int fd = open(dev, O_RDWR);
+  if (fd < 0) {
+    fail("open", dev);
+    return -2;
+  }
+  v4l2_format fmt{};
+  fmt.type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
+  fmt.fmt.pix.width = w;
+  fmt.fmt.pix.height = h;
+  fmt.fmt.pix.pixelformat = want;
+  fmt.fmt.pix.field = V4L2_FIELD_NONE;
+  fmt.fmt.pix.bytesperline = want == V4L2_PIX_FMT_YUYV ? w * 2 : 0;
+  fmt.fmt.pix.sizeimage = w * h * 2;
+  fmt.fmt.pix.colorspace = V4L2_COLORSPACE_SRGB;
+  if (xioctl(fd, VIDIOC_S_FMT, &fmt) < 0) {
+    fail("VIDIOC_S_FMT", dev);
+    close(fd);
+    return -2;
+  }
+  if (fmt.fmt.pix.width == w && fmt.fmt.pix.height == h && fmt.fmt.pix.pixelformat == want)
+    return fd;
+  if (!quiet)
+    std::fprintf(stderr, "vmtool: camera: %s keeps %ux%u %s (asked %ux%u %s): the format is "
+                 "held by another opener\n", dev, fmt.fmt.pix.width, fmt.fmt.pix.height,
+                 fourcc(fmt.fmt.pix.pixelformat).c_str(), w, h, fourcc(want).c_str());
+  close(fd);
+  return -3;
+}
+
 int camera(const char* dev, const std::string& kind, unsigned w, unsigned h, double fps,
-           char** files, int nfiles) {
+           char** files, int nfiles, double retry_s, const char* ready) {
   std::vector<std::vector<unsigned char>> frames;
   if (kind == "yuyv") {
     const auto all = slurp(files[0]);
@@ -113,33 +151,34 @@ int camera(const char* dev, const std::string& kind, unsigned w, unsigned h, dou
     std::fprintf(stderr, "vmtool: camera: no frames\n");
     return 2;
   }
-  int fd = open(dev, O_RDWR);
-  if (fd < 0) return fail("open", dev);
-  v4l2_format fmt{};
-  fmt.type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
-  fmt.fmt.pix.width = w;
-  fmt.fmt.pix.height = h;
-  fmt.fmt.pix.pixelformat = kind == "yuyv" ? V4L2_PIX_FMT_YUYV : V4L2_PIX_FMT_MJPEG;
-  fmt.fmt.pix.field = V4L2_FIELD_NONE;
-  fmt.fmt.pix.bytesperline = kind == "yuyv" ? w * 2 : 0;
-  fmt.fmt.pix.sizeimage = w * h * 2;
-  fmt.fmt.pix.colorspace = V4L2_COLORSPACE_SRGB;
-  const unsigned want = fmt.fmt.pix.pixelformat;
-  if (xioctl(fd, VIDIOC_S_FMT, &fmt) < 0) return fail("VIDIOC_S_FMT", dev);
-  // v4l2loopback answers S_FMT with the format it already has while anyone holds it
-  if (fmt.fmt.pix.width != w || fmt.fmt.pix.height != h || fmt.fmt.pix.pixelformat != want) {
-    std::fprintf(stderr, "vmtool: camera: %s keeps %ux%u %s (asked %ux%u %s): the format is "
-                 "held by another opener\n", dev, fmt.fmt.pix.width, fmt.fmt.pix.height,
-                 fourcc(fmt.fmt.pix.pixelformat).c_str(), w, h, fourcc(want).c_str());
-    return 3;
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGINT, on_signal);
+  const unsigned want = kind == "yuyv" ? V4L2_PIX_FMT_YUYV : V4L2_PIX_FMT_MJPEG;
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::duration<double>(retry_s);
+  int fd;
+  for (;;) {
+    const bool last = std::chrono::steady_clock::now() >= give_up;
+    fd = open_producer(dev, w, h, want, !last);
+    if (fd >= 0) break;
+    if (fd == -2) return 2;
+    if (last) return 3;
+    if (g_stop) return 3;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
   // v4l2loopback 0.12 counts an opener as the producer only after STREAMON: a producer
   // that just write()s leaves the device capture-only when it exits while a reader (the
   // daemon) holds it, and no producer can open it again (ffmpeg's v4l2 output does that)
   v4l2_buf_type type = V4L2_BUF_TYPE_VIDEO_OUTPUT;
   if (xioctl(fd, VIDIOC_STREAMON, &type) < 0) return fail("VIDIOC_STREAMON", dev);
-  std::signal(SIGTERM, on_signal);
-  std::signal(SIGINT, on_signal);
+  if (ready) {
+    // written whole under another name and renamed: a reader never sees half a line
+    const std::string tmp = std::string(ready) + ".tmp";
+    if (FILE* f = std::fopen(tmp.c_str(), "w")) {
+      std::fprintf(f, "%ux%u %s\n", w, h, fourcc(want).c_str());
+      std::fclose(f);
+      std::rename(tmp.c_str(), ready);
+    }
+  }
   const auto period = std::chrono::duration<double>(1.0 / fps);
   auto next = std::chrono::steady_clock::now();
   for (size_t i = 0; !g_stop; ++i) {
@@ -314,7 +353,8 @@ int motion(const std::vector<Frame>& test) {
 }
 
 int usage() {
-  std::fprintf(stderr, "usage: vmtool caps DEV [WAIT_S] | camera DEV yuyv|mjpeg W H FPS FILE... |"
+  std::fprintf(stderr, "usage: vmtool caps DEV [WAIT_S] | camera [--retry S] [--ready FILE] DEV "
+               "yuyv|mjpeg W H FPS FILE... |"
                " grab DEV N PREFIX | ncc W H TEST REF | motion W H TEST\n");
   return 2;
 }
@@ -325,9 +365,19 @@ int main(int argc, char** argv) {
   if (argc < 3) return usage();
   const std::string cmd = argv[1];
   if (cmd == "caps") return caps(argv[2], argc > 3 ? std::atof(argv[3]) : 0);
-  if (cmd == "camera" && argc >= 8)
-    return camera(argv[2], argv[3], std::atoi(argv[4]), std::atoi(argv[5]), std::atof(argv[6]),
-                  argv + 7, argc - 7);
+  if (cmd == "camera") {
+    double retry_s = 0;
+    const char* ready = nullptr;
+    int a = 2;
+    for (; a + 1 < argc && std::strncmp(argv[a], "--", 2) == 0; a += 2) {
+      if (std::strcmp(argv[a], "--retry") == 0) retry_s = std::atof(argv[a + 1]);
+      else if (std::strcmp(argv[a], "--ready") == 0) ready = argv[a + 1];
+      else return usage();
+    }
+    if (argc - a < 6) return usage();
+    return camera(argv[a], argv[a + 1], std::atoi(argv[a + 2]), std::atoi(argv[a + 3]),
+                  std::atof(argv[a + 4]), argv + a + 5, argc - a - 5, retry_s, ready);
+  }
   if (cmd == "grab" && argc == 5) return grab(argv[2], std::atol(argv[3]), argv[4]);
   if ((cmd == "ncc" && argc == 6) || (cmd == "motion" && argc == 5)) {
     const size_t size = std::strtoul(argv[2], nullptr, 10) * std::strtoul(argv[3], nullptr, 10);
