@@ -155,16 +155,19 @@ int camera(const char* dev, const std::string& kind, unsigned w, unsigned h, dou
   std::signal(SIGINT, on_signal);
   const unsigned want = kind == "yuyv" ? V4L2_PIX_FMT_YUYV : V4L2_PIX_FMT_MJPEG;
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::duration<double>(retry_s);
-  int fd;
+  int fd, tries = 0;
   for (;;) {
     const bool last = std::chrono::steady_clock::now() >= give_up;
     fd = open_producer(dev, w, h, want, !last);
+    ++tries;
     if (fd >= 0) break;
     if (fd == -2) return 2;
-    if (last) return 3;
-    if (g_stop) return 3;
+    if (last || g_stop) return 3;
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
+  if (tries > 1)
+    std::fprintf(stderr, "vmtool: camera: %s set to %ux%u %s at try %d (the format was held "
+                 "by another opener before)\n", dev, w, h, fourcc(want).c_str(), tries);
   // v4l2loopback 0.12 counts an opener as the producer only after STREAMON: a producer
   // that just write()s leaves the device capture-only when it exits while a reader (the
   // daemon) holds it, and no producer can open it again (ffmpeg's v4l2 output does that)
