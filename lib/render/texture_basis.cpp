@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "core/model_text.hpp"
 #include "render/raster.hpp"
 
 namespace guise::render {
@@ -361,13 +362,7 @@ Result<TextureBasis> parse_texture_basis(const std::string& text, const std::str
                                                   "models/train_texture_basis (docs/models.md)",
                                                   origin, line_no, what));
   };
-  auto next = [&]() -> bool {
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!line.empty() && line[0] != '#') return true;
-    }
-    return false;
-  };
+  auto next = [&] { return next_model_line(in, line, line_no); };
   TextureBasis b;
   int params = 0;
   if (!next() || line != "guise-texture-basis 1") return fail("expected 'guise-texture-basis 1'");

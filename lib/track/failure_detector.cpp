@@ -10,6 +10,7 @@
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
+#include "core/model_text.hpp"
 #include "track/aligner.hpp"
 #include "track/detector.hpp"
 #include "track/pts.hpp"
@@ -128,13 +129,7 @@ Result<FailureModel> parse_failure_model(const std::string& text, const std::str
     return make_error(Errc::kCorrupt, origin + ":" + std::to_string(line_no) + ": " + what +
                                           "; rebuild it with models/train_failure_detector");
   };
-  auto next = [&]() -> bool {
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!line.empty() && line[0] != '#') return true;
-    }
-    return false;
-  };
+  auto next = [&] { return next_model_line(in, line, line_no); };
   FailureModel m;
   int patch = 0;
   if (!next() || line != "guise-failure-svm 1") return fail("expected \"guise-failure-svm 1\"");

@@ -10,6 +10,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 
+#include "core/model_text.hpp"
 #include "track/pts.hpp"
 
 namespace guise::track {
@@ -176,13 +177,7 @@ Result<ShapeModel> parse_shape_model(const std::string& text, const std::string&
     return make_error(Errc::kCorrupt, origin + ":" + std::to_string(line_no) + ": " + what +
                                           "; rebuild it with models/build_shape_model");
   };
-  auto next = [&]() -> bool {
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!line.empty() && line[0] != '#') return true;
-    }
-    return false;
-  };
+  auto next = [&] { return next_model_line(in, line, line_no); };
   ShapeModel m;
   int points = 0, modes = 0;
   if (!next() || line != "guise-shape-model 1") return fail("expected \"guise-shape-model 1\"");

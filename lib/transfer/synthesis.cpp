@@ -10,6 +10,7 @@
 #include <Eigen/Dense>
 #include <fmt/format.h>
 
+#include "core/model_text.hpp"
 #include "track/pts.hpp"
 
 namespace guise::transfer {
@@ -209,13 +210,7 @@ Result<KrrSynthesis> KrrSynthesis::parse(const std::string& text, const std::str
                       fmt::format("{}:{}: {}; retrain it with models/train_expression_synthesis",
                                   origin, line_no, what));
   };
-  auto next = [&]() -> bool {
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!line.empty() && line[0] != '#') return true;
-    }
-    return false;
-  };
+  auto next = [&] { return next_model_line(in, line, line_no); };
   auto read_row = [&](Eigen::VectorXd& v) -> bool {
     if (!next()) return false;
     std::istringstream ls(line);
