@@ -246,7 +246,10 @@ TEST(ServerAdopt, ServesAnInheritedSocketAndLeavesItsFileAlone) {
 
 TEST(ServerAdopt, OtherUsersAreRefusedOnAnAdoptedSocket) {
   if (::getuid() != 0) GTEST_SKIP() << "needs root to connect as another uid";
-  const auto dir = test::temp_dir("adopt-peer");
+  // A folder inside the test's own temporary folder: opening up dir.parent_path() must
+  // never reach /tmp itself.
+  const auto dir = test::temp_dir("adopt-peer") / "run";
+  std::filesystem::create_directories(dir);
   ASSERT_EQ(::chmod(dir.c_str(), 0755), 0);
   ASSERT_EQ(::chmod(dir.parent_path().c_str(), 0755), 0);
   const auto path = dir / "control.sock";
