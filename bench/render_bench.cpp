@@ -187,9 +187,11 @@ void BM_TextureSynth(benchmark::State& state) {
                  " face box");
 }
 
-// The YUYV conversion after a GLES warp: BGR readback + CPU bgr_to_yuyv, against the
-// shader pass (YUYV readback only). On llvmpipe the pass is the slower one.
-void gles_yuyv(benchmark::State& state, bool shader) {
+// The GLES warp alone (draw + PBO readback into BGR, no CPU compositing), and the YUYV
+// conversion after it: BGR readback + CPU bgr_to_yuyv, against the shader pass (YUYV
+// readback only). On llvmpipe the pass is the slower one.
+enum class GlesOut { kBgr, kCpuYuyv, kShaderYuyv };
+void gles_warp(benchmark::State& state, GlesOut mode) {
   cv::setNumThreads(1);
   RenderOptions o;
   o.output = kOutput;
@@ -203,7 +205,7 @@ void gles_yuyv(benchmark::State& state, bool shader) {
     return;
   }
   (void)(*g)->set_mesh(r->mesh(), r->framed_avatar());
-  if (shader) {
+  if (mode == GlesOut::kShaderYuyv) {
     if (auto y = (*g)->set_yuyv_pass(true); !y) {
       state.SkipWithError(y.error().message.c_str());
       return;
@@ -217,46 +219,29 @@ void gles_yuyv(benchmark::State& state, bool shader) {
   std::vector<std::uint8_t> yuyv(frame_bytes(PixelFormat::kYuyv, kOutput.width, kOutput.height));
   std::size_t k = 0;
   for (auto _ : state) {
-    (void)(*g)->submit(targets[k++ & 1]);
-    if (shader) {
-      (void)(*g)->fetch_yuyv(yuyv);
-    } else {
-      (void)(*g)->fetch(out);
-      bgr_to_yuyv(out, yuyv, scratch);
+    switch (mode) {
+      case GlesOut::kBgr:
+        (void)(*g)->warp(targets[k++ & 1], out);
+        benchmark::DoNotOptimize(out.data);
+        break;
+      case GlesOut::kCpuYuyv:
+        (void)(*g)->submit(targets[k++ & 1]);
+        (void)(*g)->fetch(out);
+        bgr_to_yuyv(out, yuyv, scratch);
+        benchmark::DoNotOptimize(yuyv.data());
+        break;
+      case GlesOut::kShaderYuyv:
+        (void)(*g)->submit(targets[k++ & 1]);
+        (void)(*g)->fetch_yuyv(yuyv);
+        benchmark::DoNotOptimize(yuyv.data());
+        break;
     }
-    benchmark::DoNotOptimize(yuyv.data());
   }
   state.SetLabel((*g)->renderer());
 }
-void BM_GlesWarpCpuYuyv(benchmark::State& s) { gles_yuyv(s, false); }
-void BM_GlesWarpShaderYuyv(benchmark::State& s) { gles_yuyv(s, true); }
-
-// The GLES warp alone: draw + PBO readback into BGR, no CPU compositing.
-void BM_GlesWarpReadback(benchmark::State& state) {
-  cv::setNumThreads(1);
-  RenderOptions o;
-  o.output = kOutput;
-  o.backend = Backend::kCpu;
-  auto r = AvatarRenderer::create(o).value();
-  static const avatar::Avatar a = avatar::make_builtin_avatar("mask", 512).value();
-  (void)r->set_avatar(a);
-  auto g = GlesWarper::create(kOutput, false);
-  if (!g) {
-    state.SkipWithError(g.error().message.c_str());
-    return;
-  }
-  (void)(*g)->set_mesh(r->mesh(), r->framed_avatar());
-  const auto in = poses(*r);
-  std::array<std::vector<cv::Point2f>, 2> targets;
-  for (int k = 0; k < 2; ++k) mesh_targets(r->mesh(), in[k].target, targets[k]);
-  cv::Mat out(kOutput, CV_8UC3);
-  std::size_t k = 0;
-  for (auto _ : state) {
-    (void)(*g)->warp(targets[k++ & 1], out);
-    benchmark::DoNotOptimize(out.data);
-  }
-  state.SetLabel((*g)->renderer());
-}
+void BM_GlesWarpReadback(benchmark::State& s) { gles_warp(s, GlesOut::kBgr); }
+void BM_GlesWarpCpuYuyv(benchmark::State& s) { gles_warp(s, GlesOut::kCpuYuyv); }
+void BM_GlesWarpShaderYuyv(benchmark::State& s) { gles_warp(s, GlesOut::kShaderYuyv); }
 
 // Mesh targets (similarity fit + support points): part of every frame.
 void BM_MeshTargets(benchmark::State& state) {

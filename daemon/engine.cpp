@@ -39,15 +39,6 @@ std::optional<PixelFormat> capture_format(const std::string& name) {
   return parse_pixel_format(name);
 }
 
-cv::Scalar background_colour(const std::string& bg) {
-  // "#rrggbb" -> BGR; anything else (keep, an image) uses the avatar's own background.
-  if (bg.size() == 7 && bg[0] == '#') {
-    const unsigned v = static_cast<unsigned>(std::stoul(bg.substr(1), nullptr, 16));
-    return cv::Scalar(v & 0xff, (v >> 8) & 0xff, (v >> 16) & 0xff);
-  }
-  return cv::Scalar(0, 0, 0);
-}
-
 }  // namespace
 
 Engine::Engine(Options options) : options_(std::move(options)) {}
@@ -64,12 +55,13 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   pipeline::Settings settings;
   settings.output = {c.output.width, c.output.height, c.output.fps, c.output.format};
   settings.framing = render::parse_framing(c.render.framing).value_or(render::Framing::kPortrait);
-  settings.background = background_colour(c.render.background);
   auto background = render::parse_background(c.render.background);
   if (!background) {
     return make_error(background.error().code,
                       fmt::format("render.background: {}", background.error().message));
   }
+  // A colour also fills the letterbox bars; keep and an image leave them black.
+  if (background->mode == avatar::BackgroundMode::kColour) settings.background = background->colour;
   settings.background_override = std::move(*background);
   settings.avatar = c.avatar.name;
   settings.avatar_dir = c.avatar.directory.empty() ? avatar::default_avatar_dir()
