@@ -46,6 +46,8 @@ cv::Point2f render_eye_frame(const track::EyeState& eye, int e) {
 transfer::TransferOptions transfer_options(const Settings& settings) {
   transfer::TransferOptions o;
   o.alpha = settings.alpha;
+  o.residual_weight = settings.residual_weight;
+  o.block_mapping = settings.block_mapping;
   if (settings.framing == render::Framing::kKeep) {
     o.translation_gain = 1.f;
     o.scale_gain = 1.f;
@@ -77,8 +79,8 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   }
   if (auto r = check_smoothing(settings.smoothing_hz, settings.smoothing_beta); !r) return r.error();
   track::TrackerOptions tracker_options;
-  tracker_options.point_smoothing.min_cutoff_hz = settings.smoothing_hz;
-  tracker_options.point_smoothing.beta = settings.smoothing_beta;
+  tracker_options.point_smoothing.face.min_cutoff_hz = settings.smoothing_hz;
+  tracker_options.point_smoothing.face.beta = settings.smoothing_beta;
   auto tracker = track::Tracker::create(tracker_options);
   if (!tracker) return tracker.error();
   const transfer::TransferOptions topts = transfer_options(settings);
@@ -161,9 +163,9 @@ void Pipeline::set_background(const render::Background& background) {
 
 Result<void> Pipeline::set_smoothing(float min_cutoff_hz, float beta) {
   if (auto r = check_smoothing(min_cutoff_hz, beta); !r) return r;
-  track::OneEuroOptions o = tracker_.options().point_smoothing;
-  o.min_cutoff_hz = min_cutoff_hz;
-  o.beta = beta;
+  track::LandmarkSmoothingOptions o = tracker_.options().point_smoothing;
+  o.face.min_cutoff_hz = min_cutoff_hz;
+  o.face.beta = beta;
   tracker_.set_point_smoothing(o);
   settings_.smoothing_hz = min_cutoff_hz;
   settings_.smoothing_beta = beta;

@@ -32,6 +32,9 @@ struct Settings {
   render::Backend backend = render::Backend::kAuto;
   render::MouthMode mouth = render::MouthMode::kUser;
   float alpha = 0.001f;          ///< eq. 9
+  /// TransferOptions::residual_weight: the user's deformation outside the basis.
+  float residual_weight = 1.f;
+  bool block_mapping = true;  ///< TransferOptions::block_mapping
   float pose_damping = 0.f;      ///< 0 follows the head's translation, 1 pins the avatar
   /// Landmark One-Euro filter (config tracking.smoothing / smoothing_beta): cutoff at rest
   /// in Hz, and its gain per eye distance per second of motion.
@@ -97,6 +100,11 @@ class Pipeline {
   const std::string& avatar_name() const { return avatar_->name; }
   const Settings& settings() const { return settings_; }
   const track::FaceState& face() const { return face_; }
+  /// \brief What the last rendered frame showed: the avatar's shape (output pixels), pupils,
+  /// lid and mouth openings.
+  const render::RenderInput& shown() const { return input_; }
+  /// \brief Tracking-image pixels per camera pixel of the last frame.
+  float tracking_scale() const { return tracking_scale_; }
   bool user_registered() const { return transfer_.has_user() && neutral_captured_; }
   std::string renderer_description() const { return renderer_->backend_description(); }
   /// \brief The sequence number the next rendered frame will carry.

@@ -311,8 +311,28 @@ Result<Replay> replay(const std::filesystem::path& clip, const Settings& setting
     if (!rendered) return rendered.error();
     out.driver.push_back(frame->pixels().clone());
     out.output.push_back(rendered->pixels().clone());
+    const track::FaceState& face = (*pipe)->face();
+    out.tracked.push_back(face.ok);
+    out.tracker_points.push_back(face.points / (*pipe)->tracking_scale());
+    out.shape_points.push_back((*pipe)->shown().target);
   }
   return out;
+}
+
+std::vector<Features> features_of_points(const std::vector<cv::Mat>& frames,
+                                         const std::vector<track::Shape2D>& points,
+                                         const std::vector<bool>& ok) {
+  std::vector<Features> f;
+  cv::Mat gray;
+  for (std::size_t i = 0; i < frames.size() && i < points.size(); ++i) {
+    if (i < ok.size() && !ok[i]) {
+      f.emplace_back();
+      continue;
+    }
+    cv::cvtColor(frames[i], gray, cv::COLOR_BGR2GRAY);
+    f.push_back(features_of(gray, points[i]));
+  }
+  return f;
 }
 
 std::vector<Features> measure_all(Landmarker& landmarker, const std::vector<cv::Mat>& frames) {

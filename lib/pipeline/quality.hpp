@@ -112,12 +112,24 @@ class NaivePuppet {
 struct Replay {
   std::vector<cv::Mat> driver;
   std::vector<cv::Mat> output;
+  /// Per frame, the stages between them, so a loss can be placed: the tracker's 68 points
+  /// (camera pixels; tracked[i] false when it had no face) and the avatar shape the
+  /// renderer was given (output pixels).
+  std::vector<track::Shape2D> tracker_points;
+  std::vector<bool> tracked;
+  std::vector<track::Shape2D> shape_points;
 };
 /// \brief Replays \p clip (anything `replay:` opens) through a Pipeline built from
 /// \p settings, showing \p avatar (or settings.avatar when null): what `guisectl replay`
 /// does, without the sink.
 Result<Replay> replay(const std::filesystem::path& clip, const Settings& settings,
                       const avatar::Avatar* avatar = nullptr);
+
+/// \brief features_of() each frame's \p points in \p frames (frames where \p ok is false
+/// are not found): the tracker's and the transfer's stages measured like the output.
+std::vector<Features> features_of_points(const std::vector<cv::Mat>& frames,
+                                         const std::vector<track::Shape2D>& points,
+                                         const std::vector<bool>& ok);
 
 /// \brief The landmarker's features of every frame.
 std::vector<Features> measure_all(Landmarker& landmarker, const std::vector<cv::Mat>& frames);

@@ -227,9 +227,7 @@ FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource s
 
   Shape2D pts = raw;
   if (options_.smoothing) {
-    Eigen::Map<const Eigen::Matrix<float, 2 * kNumPoints, 1>> v(raw.data());
-    const auto& f = point_filter_.filter(v, dt, iod);
-    pts = Eigen::Map<const Shape2D>(f.data());
+    pts = point_filter_.filter(raw, dt, iod);
   }
   s.points = pts;
   const ShapeFit fit = fit_shape_model(shape_model_, pts, options_.shape_fit,

@@ -13,6 +13,7 @@
 #include "track/detector.hpp"
 #include "track/face_state.hpp"
 #include "track/failure_detector.hpp"
+#include "track/landmark_smoother.hpp"
 #include "track/one_euro.hpp"
 #include "track/reinit.hpp"
 #include "track/shape_model.hpp"
@@ -30,7 +31,7 @@ struct TrackerOptions {
   DetectorOptions detector;
   ReinitOptions reinit;
   ShapeFitOptions shape_fit;
-  OneEuroOptions point_smoothing{1.0f, 8.0f, 1.0f};
+  LandmarkSmoothingOptions point_smoothing;
   OneEuroOptions gaze_smoothing{2.0f, 4.0f, 1.0f};
   bool smoothing = true;
   bool failure_check = true;      ///< the SVM of §IV-C; off only for experiments
@@ -71,7 +72,7 @@ class Tracker {
   bool needs_detection() const { return !tracking_; }
   /// \brief Changes the landmark smoothing live (the daemon's `set smoothing`); the
   /// filter keeps its state, so the face does not jump.
-  void set_point_smoothing(const OneEuroOptions& o) {
+  void set_point_smoothing(const LandmarkSmoothingOptions& o) {
     options_.point_smoothing = o;
     point_filter_.set_options(o);
   }
@@ -102,7 +103,7 @@ class Tracker {
   FailureModel failure_model_;
   Detector detector_;
   Reinitializer reinit_;
-  OneEuro<2 * kNumPoints> point_filter_;
+  LandmarkSmoother point_filter_;
   OneEuro<4> gaze_filter_;
 
   bool tracking_ = false;

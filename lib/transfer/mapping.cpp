@@ -1,34 +1,66 @@
 #include "transfer/mapping.hpp"
 
 #include <algorithm>
+#include <vector>
 
 #include <Eigen/Dense>
 
 namespace guise::transfer {
+namespace {
+
+// Eq. 9 (alpha > 0) or eq. 13-15 (alpha = 0) on rows/columns of any size.
+Eigen::MatrixXd solve(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, double a) {
+  const Eigen::Index n = pd.rows();
+  const Eigen::MatrixXd id = Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd ppt = pd * pd.transpose();
+  const Eigen::MatrixXd qpt = qd * pd.transpose();
+  if (a > 0.0) {
+    const Eigen::MatrixXd lhs = a * id + (1.0 - a) * ppt;  // SPD, smallest eigenvalue >= a
+    const Eigen::MatrixXd rhs = a * id + (1.0 - a) * qpt;
+    // R lhs = rhs  <=>  lhs R^T = rhs^T (lhs symmetric).
+    return lhs.ldlt().solve(rhs.transpose()).transpose();
+  }
+  // Eq. 14-15: pseudo-inverse of P P^T truncated to its non-zero singular values.
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(ppt, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const auto& s = svd.singularValues();
+  const double tol = std::max(s.size() > 0 ? s(0) : 0.0, 1e-300) * 1e-9;
+  Eigen::MatrixXd inv = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index k = 0; k < s.size(); ++k) {
+    if (s(k) > tol) inv += svd.matrixV().col(k) * (1.0 / s(k)) * svd.matrixU().col(k).transpose();
+  }
+  return qpt * inv;
+}
+
+}  // namespace
 
 Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                       const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha) {
-  using Mat = Eigen::Matrix<double, kBasisModes, kBasisModes>;
-  const Eigen::MatrixXd pd = p.cast<double>(), qd = q.cast<double>();
-  const Mat ppt = pd * pd.transpose();
-  const Mat qpt = qd * pd.transpose();
   const double a = std::clamp(static_cast<double>(alpha), 0.0, 1.0);
-  if (a > 0.0) {
-    const Mat lhs = a * Mat::Identity() + (1.0 - a) * ppt;  // SPD, smallest eigenvalue >= a
-    const Mat rhs = a * Mat::Identity() + (1.0 - a) * qpt;
-    // R lhs = rhs  <=>  lhs R^T = rhs^T (lhs symmetric).
-    const Mat rt = lhs.ldlt().solve(rhs.transpose());
-    return rt.transpose().cast<float>();
+  return solve(p.cast<double>(), q.cast<double>(), a).cast<float>();
+}
+
+Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
+                               const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q,
+                               float alpha) {
+  const double a = std::clamp(static_cast<double>(alpha), 0.0, 1.0);
+  Mapping r = Mapping::Zero();
+  for (Block b : {Block::kEyes, Block::kEyebrows, Block::kMouth}) {
+    std::vector<int> modes;
+    for (int k = 0; k < kBasisModes; ++k) {
+      if (fap_table()[k].block == b) modes.push_back(k);
+    }
+    const auto n = static_cast<Eigen::Index>(modes.size());
+    Eigen::MatrixXd pb(n, p.cols()), qb(n, q.cols());
+    for (Eigen::Index i = 0; i < n; ++i) {
+      pb.row(i) = p.row(modes[i]).cast<double>();
+      qb.row(i) = q.row(modes[i]).cast<double>();
+    }
+    const Eigen::MatrixXd rb = solve(pb, qb, a);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      for (Eigen::Index j = 0; j < n; ++j) r(modes[i], modes[j]) = static_cast<float>(rb(i, j));
+    }
   }
-  // Eq. 14-15: pseudo-inverse of P P^T truncated to its non-zero singular values.
-  Eigen::JacobiSVD<Mat> svd(ppt, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const auto& s = svd.singularValues();
-  const double tol = std::max(s(0), 1e-300) * 1e-9;
-  Mat inv = Mat::Zero();
-  for (int k = 0; k < kBasisModes; ++k) {
-    if (s(k) > tol) inv += svd.matrixV().col(k) * (1.0 / s(k)) * svd.matrixU().col(k).transpose();
-  }
-  return (qpt * inv).cast<float>();
+  return r;
 }
 
 }  // namespace guise::transfer

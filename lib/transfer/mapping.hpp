@@ -19,4 +19,12 @@ using Mapping = Eigen::Matrix<float, kBasisModes, kBasisModes>;
 Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                       const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha);
 
+/// \brief solve_mapping() within each block of the basis (eq. 20: eyes, eyebrows,
+/// mouth/jaw): R is block-diagonal like Phi, so an expression pair that moves the mouth
+/// and the lids together cannot make the user's mouth move the avatar's lids. Each block
+/// keeps the properties of solve_mapping() on its own rows.
+Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
+                               const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q,
+                               float alpha);
+
 }  // namespace guise::transfer

@@ -135,7 +135,8 @@ void Transfer::solve() {
     q.col(i) = qs[i];
   }
   pairs_ = static_cast<int>(ps.size());
-  r_ = solve_mapping(p, q, options_.alpha);
+  r_ = options_.block_mapping ? solve_mapping_by_block(p, q, options_.alpha)
+                              : solve_mapping(p, q, options_.alpha);
   phi_r_ = generic_basis() * r_;
 }
 
@@ -147,7 +148,10 @@ track::Shape2D Transfer::apply(const track::FaceState& state) const {
   for (int i = 0; i < track::kNumPoints; ++i) d.segment<3>(3 * i) = y.row(i).transpose();
   d -= ybar_;
   const Coeffs c = generic_basis().transpose() * d;
-  const ShapeVec x = xbar_ + phi_r_ * c;
+  ShapeVec x = xbar_ + phi_r_ * c;
+  if (options_.residual_weight != 0.f) {
+    x.noalias() += options_.residual_weight * (d - generic_basis() * c);
+  }
 
   const RigidPose& ap = avatar_lift_.pose;
   const Eigen::Matrix3f rot = options_.relative_rotation

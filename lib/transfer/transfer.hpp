@@ -47,6 +47,12 @@ struct TransferOptions {
   float scale_gain = 0.5f;
   /// Rotations are applied relative to the pose the neutral face was captured in.
   bool relative_rotation = true;
+  /// Weight of the user's deformation outside the basis, d - Phi Phi^T d (the jaw contour
+  /// sliding as the head turns, lid and lip detail the FAPs miss), added to the avatar as
+  /// is: the generic transfer for what the semantic mapping cannot see. 0: the basis only.
+  float residual_weight = 1.f;
+  /// Solve R block by block (solve_mapping_by_block); false: one R over all modes.
+  bool block_mapping = true;
   LiftOptions lift;
   /// Expression synthesis M_e; null: the MPEG-4 profiles (synthesize_profile).
   std::shared_ptr<const KrrSynthesis> synthesis;

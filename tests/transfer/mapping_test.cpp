@@ -1,5 +1,7 @@
 #include "transfer/mapping.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -78,6 +80,48 @@ TEST(Mapping, IsDeterministic) {
   random_pq(7, p, q, 6);
   const Mapping a = solve_mapping(p, q, 1e-3f), b = solve_mapping(p, q, 1e-3f);
   EXPECT_EQ(0, std::memcmp(a.data(), b.data(), sizeof(float) * a.size()));
+}
+
+// Eq. 20's blocks: an expression pair that opens the mouth and narrows the lids must not
+// make a mouth-only user movement move the avatar's lids.
+TEST(Mapping, ByBlockKeepsTheBlocksApart) {
+  Cols p, q;
+  random_pq(6, p, q, 21);
+  const Mapping r = solve_mapping_by_block(p, q, 1e-3f);
+  for (int i = 0; i < kBasisModes; ++i) {
+    for (int j = 0; j < kBasisModes; ++j) {
+      if (fap_table()[i].block != fap_table()[j].block) {
+        ASSERT_EQ(r(i, j), 0.f) << i << " " << j;
+      }
+    }
+  }
+  Coeffs mouth = Coeffs::Zero();
+  mouth(12) = 10.f;  // open_jaw
+  const Coeffs out = r * mouth;
+  for (int k = 0; k < kBasisModes; ++k) {
+    if (fap_table()[k].block != Block::kMouth) EXPECT_EQ(out(k), 0.f) << k;
+  }
+  // The single R of solve_mapping() leaks the same movement into the other blocks.
+  const Coeffs leak = solve_mapping(p, q, 1e-3f) * mouth;
+  float other = 0;
+  for (int k = 0; k < kBasisModes; ++k) {
+    if (fap_table()[k].block != Block::kMouth) other = std::max(other, std::abs(leak(k)));
+  }
+  EXPECT_GT(other, 0.1f);
+}
+
+// Within a block, pairs that live in that block only are reproduced as by solve_mapping().
+TEST(Mapping, ByBlockMatchesTheWholeSolveForPairsInsideOneBlock) {
+  Cols p, q;
+  random_pq(4, p, q, 22);
+  for (int k = 0; k < kBasisModes; ++k) {
+    if (fap_table()[k].block != Block::kMouth) p.row(k).setZero(), q.row(k).setZero();
+  }
+  const Mapping a = solve_mapping_by_block(p, q, 1e-3f), b = solve_mapping(p, q, 1e-3f);
+  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-4f);
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_LT((a * p.col(c) - q.col(c)).norm(), kSemanticTol * q.col(c).norm()) << c;
+  }
 }
 
 }  // namespace

@@ -115,7 +115,10 @@ TEST(Transfer, KeyframePairsJoinTheSemanticTerm) {
   avatar::Keyframe k{"pout", a.landmarks};
   for (int i = 48; i < 68; ++i) k.landmarks(i, 0) = 0.8f * (k.landmarks(i, 0) - 256.f) + 256.f;
   a.keyframes.push_back(k);
-  Transfer t(test::model());
+  // The semantic term alone: without the residual of the user's movement outside Phi.
+  TransferOptions o;
+  o.residual_weight = 0.f;
+  Transfer t(test::model(), o);
   ASSERT_TRUE(t.register_avatar(a).ok());
   const auto neutral = test::face_state(test::model().mean, 0, 0, 0, 2.f, {300, 200});
   track::Shape3D up = test::model().mean;
@@ -133,6 +136,37 @@ TEST(Transfer, KeyframePairsJoinTheSemanticTerm) {
   const track::Shape2D x = t.apply(ux.state);
   EXPECT_LT((x - expect).cwiseAbs().maxCoeff(), kSemanticTol);
   EXPECT_GT((x - cartoon().landmarks).cwiseAbs().maxCoeff(), 1.f);
+}
+
+// What the FAP basis cannot express (here the jaw contour at point 2 and the nose wing at
+// 31, which no FAP moves) reaches the avatar through the residual, in face units.
+TEST(Transfer, MovementOutsideTheBasisReachesTheAvatarThroughTheResidual) {
+  track::Shape3D moved = test::model().mean;
+  moved(2, 0) -= 4.f;  // millimetres
+  moved(31, 1) += 3.f;
+  for (float w : {0.f, 1.f}) {
+    TransferOptions o;
+    o.residual_weight = w;
+    Transfer t(test::model(), o);
+    ASSERT_TRUE(t.register_avatar(cartoon()).ok());
+    const auto neutral = test::face_state(test::model().mean, 0, 0, 0, 2.f, {300, 200});
+    ASSERT_TRUE(t.register_user(neutral).ok());
+    const track::Shape2D n = t.apply(neutral);
+    const track::Shape2D x = t.apply(test::face_state(moved, 0, 0, 0, 2.f, {300, 200}));
+    const float s = t.avatar_lift().pose.scale;  // avatar pixels per millimetre
+    if (w == 0.f) {
+      EXPECT_LT(std::abs(x(2, 0) - n(2, 0)), 1e-3f);
+      EXPECT_LT(std::abs(x(31, 1) - n(31, 1)), 1e-3f);
+    } else {
+      EXPECT_NEAR(x(2, 0) - n(2, 0), -4.f * s, 0.05f * 4.f * s);
+      EXPECT_NEAR(x(31, 1) - n(31, 1), 3.f * s, 0.05f * 3.f * s);
+    }
+    // Nothing else moves.
+    track::Shape2D rest = x - n;
+    rest.row(2).setZero();
+    rest.row(31).setZero();
+    EXPECT_LT(rest.cwiseAbs().maxCoeff(), 1e-3f) << "weight " << w;
+  }
 }
 
 TEST(NeutralCapture, AveragesTheCalmestFramesOfTheFirstSeconds) {
