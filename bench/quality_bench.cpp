@@ -244,6 +244,7 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
       Settings st;
       st.output = {size.width, size.height, 30, PixelFormat::kI420};
       st.framing = render::Framing::kKeep;
+      if (auto e = experiment(st); !e.empty()) return state.SkipWithError(e.c_str());
       auto r = quality::replay(data_path("carphone.mp4"), st, &*av);
       if (!r) return state.SkipWithError(r.error().message.c_str());
       output = std::move(r->output);

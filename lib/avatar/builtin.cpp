@@ -58,11 +58,15 @@ Style style_for(std::string_view name) {
     return {{70, 20, 45}, {235, 240, 245}, {40, 170, 210}, {60, 120, 160}, {50, 40, 190},
             {30, 20, 40}, {250, 250, 250}, {150, 90, 30}};
   }
-  if (name == "cartoon") {  // a yellow cartoon face on sky blue
-    return {{235, 200, 120}, {60, 210, 250}, {20, 120, 200}, {30, 60, 90}, {60, 60, 200},
+  // A yellow cartoon face on a deep blue: in grey the face (205) stands out from it (77) as
+  // a real face does from a room; on the light sky blue it had before (180), face
+  // landmarkers lost the jaw line of a turned head (docs/rendering.md, "Quality").
+  if (name == "cartoon") {
+    return {{160, 90, 20}, {60, 210, 250}, {20, 120, 200}, {30, 60, 90}, {60, 60, 200},
             {40, 30, 90}, {255, 255, 255}, {60, 140, 40}};
   }
-  // robot: brushed steel on dark teal, cyan LED eyes
+  // robot: brushed steel on dark teal, eyes of a cyan LED ring round a dark lens (the pupil
+  // is the darkest part of the eye, as on the other avatars, so the gaze reads the same)
   return {{70, 60, 20}, {175, 170, 165}, {90, 85, 80}, {60, 60, 60}, {80, 80, 80},
           {25, 25, 25}, {60, 40, 20}, {255, 230, 60}, true};
 }
@@ -157,7 +161,7 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
     cv::circle(eye, cv::Point(cvRound(ec.x * 16), cvRound(ec.y * 16)), cvRound(radius * 16), st.iris,
                cv::FILLED, cv::LINE_AA, sh);
     cv::circle(eye, cv::Point(cvRound(ec.x * 16), cvRound(ec.y * 16)), cvRound(radius * 0.45f * 16),
-               st.robot ? cv::Scalar(255, 255, 255) : cv::Scalar(15, 15, 15), cv::FILLED, cv::LINE_AA, sh);
+               cv::Scalar(15, 15, 15), cv::FILLED, cv::LINE_AA, sh);
     eye.copyTo(a.image, mask);
     cv::polylines(a.image, std::vector<std::vector<cv::Point>>{lids}, true, st.skin_edge,
                   std::max(1, size / 160), cv::LINE_AA, sh);

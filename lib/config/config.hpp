@@ -57,7 +57,7 @@ struct Config {
 
   struct Tracking {
     double smoothing = 1.0;        ///< [tracking] smoothing: One-Euro min cutoff (Hz); lower = smoother
-    double smoothing_beta = 8.0;   ///< [tracking] smoothing_beta: cutoff gain per eye distance/s
+    double smoothing_beta = 24.0;  ///< [tracking] smoothing_beta: cutoff gain per eye distance/s
 
     bool operator==(const Tracking&) const = default;
   } tracking;

@@ -39,7 +39,7 @@ struct Settings {
   /// Landmark One-Euro filter (config tracking.smoothing / smoothing_beta): cutoff at rest
   /// in Hz, and its gain per eye distance per second of motion.
   float smoothing_hz = 1.f;
-  float smoothing_beta = 8.f;
+  float smoothing_beta = 24.f;
   /// Strength of the expression texture basis (models/texture_basis.txt), 0 = off.
   float texture_weight = 1.f;
   /// The tracker works on a copy of the camera frame at most this wide (DESIGN.md: ~640).

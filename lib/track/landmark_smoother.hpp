@@ -11,12 +11,12 @@ namespace guise::track {
 struct LandmarkSmoothingOptions {
   /// The whole face: one shared cutoff, driven by the RMS speed of all 68 points, so the
   /// face is smoothed as a whole and never deforms from points filtered at different rates.
-  OneEuroOptions face{1.0f, 8.0f, 1.0f};
+  OneEuroOptions face{1.0f, 24.0f, 1.0f};
   /// The eyelids (37 38 40 41 43 44 46 47) and the lips (48-67) are filtered again, each
   /// group on its own speed with this speed cutoff: a blink or a quick word raises their
   /// cutoff, which the whole face's RMS speed barely notices (8 of 136 coordinates move
   /// in a blink). Their min cutoff and beta are face's. 0: no groups.
-  float expression_d_cutoff_hz = 4.0f;
+  float expression_d_cutoff_hz = 8.0f;
 };
 
 /// \brief One-Euro smoothing of the 68 landmarks: the whole face at one rate, then the

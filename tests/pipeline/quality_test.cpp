@@ -22,9 +22,15 @@ constexpr double kMaxPrivacyNcc = 0.9;
 // Thresholds of the quality benchmark (docs/rendering.md, "Quality"). Only those guise
 // meets are asserted; the others are printed (and reported by bench/quality_bench).
 constexpr double kMinFound = 0.98;
+constexpr double kMinMouth = 0.88;
+constexpr double kMinEyes = 0.7;
 constexpr double kMinRoll = 0.97;
+constexpr double kMinYaw = 0.93;
 constexpr double kMinGaze = 0.4;
 constexpr double kMinDarkness = 0.4;
+// Self-reenactment over the driver's face box.
+constexpr double kMinPsnrDb = 21.0;
+constexpr double kMinSsim = 0.70;
 // The independent landmarker misses 4 of the clip's 120 frames (head turned, blur).
 constexpr double kMinDriverFound = 0.95;
 constexpr int kOutputWidth = 640, kOutputHeight = 480;
@@ -117,29 +123,37 @@ Scores quality_of(const avatar::Avatar& av) {
   return q;
 }
 
-// Not asserted (not met yet, see docs/rendering.md): mouth >= 0.88 (0.877-0.883 depending
-// on the detector scale), eyes >= 0.7 (0.01-0.10: the landmarker barely sees takeo's
-// narrow eyes behind glasses, on the naive puppet too), yaw >= 0.93 (0.92), gaze >= 0.4
-// (0.32-0.40).
+// Not asserted (not met, see docs/rendering.md): eyes >= 0.7 (0.36: the landmarker barely
+// sees takeo's narrow eyes behind glasses, on the naive puppet too: 0.23).
 TEST(Quality, TakeoFollowsTheDriver) {
   auto av = takeo();
   ASSERT_TRUE(av.ok()) << av.error().message;
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
+  EXPECT_GE(q.mouth, kMinMouth);
   EXPECT_GE(q.roll, kMinRoll);
+  EXPECT_GE(q.yaw, kMinYaw);
+  EXPECT_GE(q.gaze, kMinGaze) << "the pupils must follow the driver's";
   EXPECT_GE(q.darkness, kMinDarkness) << "the open mouth must be dark inside";
 }
 
-// Not asserted (not met yet): mouth >= 0.88 (0.81), eyes >= 0.7 (0.60), yaw >= 0.93 (0.89).
-TEST(Quality, MaskFollowsTheDriver) {
-  auto av = avatar::make_builtin_avatar("mask");
+// Every target of the issue, on the two built-ins the landmarker finds in every frame
+// (the robot it finds in two thirds: not held to them).
+void expect_builtin_follows_the_driver(const std::string& name) {
+  auto av = avatar::make_builtin_avatar(name);
   ASSERT_TRUE(av.ok());
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
+  EXPECT_GE(q.mouth, kMinMouth);
+  EXPECT_GE(q.eyes, kMinEyes);
   EXPECT_GE(q.roll, kMinRoll);
+  EXPECT_GE(q.yaw, kMinYaw);
   EXPECT_GE(q.gaze, kMinGaze) << "the pupils must follow the driver's";
   EXPECT_GE(q.darkness, kMinDarkness);
 }
+
+TEST(Quality, MaskFollowsTheDriver) { expect_builtin_follows_the_driver("mask"); }
+TEST(Quality, CartoonFollowsTheDriver) { expect_builtin_follows_the_driver("cartoon"); }
 
 // The benchmark tells a puppet without a mouth interior from one with: the naive 2D
 // puppet's mouth gets brighter as it opens (stretched lips).
@@ -206,6 +220,19 @@ TEST(Quality, SelfReenactmentShowsTheDriver) {
   const std::vector<double> ncc = privacy_ncc(c.features, c.frames, r->output);
   ASSERT_FALSE(ncc.empty());
   EXPECT_GT(*std::max_element(ncc.begin(), ncc.end()), kMaxPrivacyNcc);
+  // And it shows the driver well: PSNR and SSIM over the face box, mean over the frames.
+  double p = 0, q = 0;
+  int n = 0;
+  for (std::size_t i = 0; i < r->output.size() && i < c.frames.size(); ++i) {
+    if (!c.features[i].found) continue;
+    p += psnr(r->output[i], c.frames[i], c.features[i].box);
+    q += ssim(r->output[i], c.frames[i], c.features[i].box);
+    ++n;
+  }
+  ASSERT_GT(n, 0);
+  std::printf("self-reenactment: %.2f dB, SSIM %.3f over %d frames\n", p / n, q / n, n);
+  EXPECT_GE(p / n, kMinPsnrDb);
+  EXPECT_GE(q / n, kMinSsim);
 }
 
 }  // namespace
