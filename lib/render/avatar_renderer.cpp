@@ -23,6 +23,41 @@ constexpr float kLandmarkSlack = 1.0f;      // landmarks may lie this many image
 constexpr float kTargetSlack = 2.0f;        // targets may lie this many frame sizes outside it
 constexpr double kMinSampledInterior = 20;  // px^2 of the avatar's own mouth interior
 constexpr double kMaxInteriorLuma = 90;     // the synthetic interior stays dark
+
+double luma_of(const cv::Scalar& bgr) { return 0.114 * bgr[0] + 0.587 * bgr[1] + 0.299 * bgr[2]; }
+
+cv::Mat polygon_mask(cv::Size size, const avatar::Landmarks& p, int from, int to) {
+  std::vector<cv::Point> poly;
+  for (int i = from; i <= to; ++i) poly.emplace_back(cvRound(p(i, 0)), cvRound(p(i, 1)));
+  cv::Mat mask(size, CV_8UC1, cv::Scalar(0));
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255));
+  return mask;
+}
+
+// The synthetic interior's colour: the avatar's own mouth interior where it shows one
+// (kept dark); else its lips darkened to \p fallback's brightness, so a grey photo gets a
+// grey interior and a blue-lipped cartoon a dark blue one; else \p fallback.
+cv::Scalar interior_colour(const cv::Mat& framed, const avatar::Landmarks& p,
+                           const cv::Scalar& fallback) {
+  if (inner_mouth_area(p) >= 2 * kMinSampledInterior) {
+    cv::Mat mask = polygon_mask(framed.size(), p, 60, 67);
+    cv::erode(mask, mask, cv::Mat());
+    if (cv::countNonZero(mask) > 0) {
+      const cv::Scalar mean = cv::mean(framed, mask);
+      const double luma = luma_of(mean);
+      return luma > kMaxInteriorLuma ? mean * (kMaxInteriorLuma / luma) : mean;
+    }
+  }
+  cv::Mat lips = polygon_mask(framed.size(), p, 48, 59);
+  lips.setTo(0, polygon_mask(framed.size(), p, 60, 67));
+  cv::erode(lips, lips, cv::Mat());
+  if (cv::countNonZero(lips) > 0) {
+    const cv::Scalar mean = cv::mean(framed, lips);
+    const double luma = luma_of(mean);
+    if (luma > 1.0) return mean * (luma_of(fallback) / luma);
+  }
+  return fallback;
+}
 // Eyes and mouth are composited inside the target landmarks' box; anti-aliased edges and
 // the iris sprite stay within this margin of it.
 constexpr int kFaceMarginPx = 8;
@@ -256,21 +291,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   framed_points_ = points;
   mesh_ = std::move(*mesh);
   gaze_.prepare(texture_, framed_points_, pupils, avatar.has_pupils, options_.gaze);
-  // The synthetic interior takes the avatar's own mouth colour where it shows one.
-  interior_colour_ = options_.mouth_colour;
-  if (inner_mouth_area(framed_points_) >= 2 * kMinSampledInterior) {
-    std::vector<cv::Point> poly;
-    for (int i = 60; i < 68; ++i)
-      poly.emplace_back(cvRound(framed_points_(i, 0)), cvRound(framed_points_(i, 1)));
-    cv::Mat mask(framed_.size(), CV_8UC1, cv::Scalar(0));
-    cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255));
-    cv::erode(mask, mask, cv::Mat());
-    if (cv::countNonZero(mask) > 0) {
-      const cv::Scalar mean = cv::mean(framed_, mask);
-      const double luma = 0.114 * mean[0] + 0.587 * mean[1] + 0.299 * mean[2];
-      interior_colour_ = luma > kMaxInteriorLuma ? mean * (kMaxInteriorLuma / luma) : mean;
-    }
-  }
+  interior_colour_ = interior_colour(framed_, framed_points_, options_.mouth_colour);
   cpu_.set_mesh(mesh_, texture_);
   textured_ = texture_.clone();
   if (options_.texture) {

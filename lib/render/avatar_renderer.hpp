@@ -75,7 +75,9 @@ struct RenderOptions {
   MouthMode mouth = MouthMode::kUser;
   OralCavityOptions oral;
   GazeOptions gaze;
-  /// Interior colour for avatars whose own mouth interior is too small to sample (BGR).
+  /// Synthetic interior for avatars whose own mouth interior is too small to sample: their
+  /// lips' colour at this colour's brightness; this colour itself (BGR) when the lips
+  /// cannot be sampled either.
   cv::Scalar mouth_colour{40, 30, 75};
   /// Avatar images larger than this (either side) are refused; smaller than kMinImage too.
   int max_image_side = 16384;
