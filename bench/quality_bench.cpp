@@ -10,7 +10,9 @@
 //   Quality/driver                  the driver against itself (darkness: how dark a real
 //                                   open mouth measures against its opening)
 //   SelfReenactment/<guise|naive>   psnr_db ssim over the driver's face box: the avatar is
-//                                   the clip's first frame, framing keep, 176x144
+//                                   the clip's first frame, framing keep, 176x144;
+//                                   psnr_db_after_first ssim_after_first without frame 0
+//                                   (the avatar itself)
 //
 // Each guise run also reports tracker_* (the tracker's own points on the driver frames)
 // and shape_* (the shape the renderer was given, on the output frames), measured like the
@@ -258,14 +260,31 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
                     output[i]);
       }
     }
-    double psnr = 0, ssim = 0;
-    int n = 0;
+    double psnr = 0, ssim = 0, psnr_rest = 0, ssim_rest = 0;
+    int n = 0, n_rest = 0;
+    FILE* per_frame = nullptr;
+    if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
+      per_frame = std::fopen((std::filesystem::path(dir) / (std::string("self_") +
+                                                            (naive ? "naive" : "guise") +
+                                                            "_psnr.csv")).c_str(), "w");
+      if (per_frame) std::fprintf(per_frame, "frame,psnr_db,ssim\n");
+    }
     for (std::size_t i = 0; i < output.size() && i < sh.driver.size(); ++i) {
       if (!sh.driver_features[i].found) continue;
-      psnr += quality::psnr(output[i], sh.driver[i], sh.driver_features[i].box);
-      ssim += quality::ssim(output[i], sh.driver[i], sh.driver_features[i].box);
+      const double p = quality::psnr(output[i], sh.driver[i], sh.driver_features[i].box);
+      const double q = quality::ssim(output[i], sh.driver[i], sh.driver_features[i].box);
+      if (per_frame) std::fprintf(per_frame, "%zu,%.3f,%.4f\n", i, p, q);
+      psnr += p;
+      ssim += q;
       ++n;
+      if (i > 0) psnr_rest += p, ssim_rest += q, ++n_rest;
     }
+    if (per_frame) std::fclose(per_frame);
+    // Frame 0 is the avatar itself: the naive puppet returns it untouched (PSNR capped at
+    // 100 dB), which alone lifts its mean by half a decibel. The other frames compare the
+    // puppets on what they animate.
+    state.counters["psnr_db_after_first"] = n_rest ? psnr_rest / n_rest : 0;
+    state.counters["ssim_after_first"] = n_rest ? ssim_rest / n_rest : 0;
     state.counters["psnr_db"] = n ? psnr / n : 0;
     state.counters["ssim"] = n ? ssim / n : 0;
     state.counters["frames"] = n;

@@ -220,19 +220,37 @@ TEST(Quality, SelfReenactmentShowsTheDriver) {
   const std::vector<double> ncc = privacy_ncc(c.features, c.frames, r->output);
   ASSERT_FALSE(ncc.empty());
   EXPECT_GT(*std::max_element(ncc.begin(), ncc.end()), kMaxPrivacyNcc);
-  // And it shows the driver well: PSNR and SSIM over the face box, mean over the frames.
-  double p = 0, q = 0;
-  int n = 0;
-  for (std::size_t i = 0; i < r->output.size() && i < c.frames.size(); ++i) {
-    if (!c.features[i].found) continue;
-    p += psnr(r->output[i], c.frames[i], c.features[i].box);
-    q += ssim(r->output[i], c.frames[i], c.features[i].box);
-    ++n;
-  }
-  ASSERT_GT(n, 0);
-  std::printf("self-reenactment: %.2f dB, SSIM %.3f over %d frames\n", p / n, q / n, n);
-  EXPECT_GE(p / n, kMinPsnrDb);
-  EXPECT_GE(q / n, kMinSsim);
+  // And it shows the driver well: PSNR and SSIM over the face box, mean over the frames;
+  // better than the naive puppet on every frame but the first (the avatar itself, which
+  // the puppet returns untouched).
+  struct Mean {
+    double psnr = 0, ssim = 0, psnr_rest = 0, ssim_rest = 0;
+    int n = 0, n_rest = 0;
+  };
+  auto measure = [&](const std::vector<cv::Mat>& out) {
+    Mean m;
+    for (std::size_t i = 0; i < out.size() && i < c.frames.size(); ++i) {
+      if (!c.features[i].found) continue;
+      const double p = psnr(out[i], c.frames[i], c.features[i].box);
+      const double q = ssim(out[i], c.frames[i], c.features[i].box);
+      m.psnr += p, m.ssim += q, ++m.n;
+      if (i > 0) m.psnr_rest += p, m.ssim_rest += q, ++m.n_rest;
+    }
+    return m;
+  };
+  auto puppet = NaivePuppet::create(*av, c.frames.front().size(), render::Framing::kKeep);
+  ASSERT_TRUE(puppet.ok()) << puppet.error().message;
+  const Mean g = measure(r->output), nv = measure(run_naive(**puppet, c.features));
+  ASSERT_GT(g.n_rest, 0);
+  ASSERT_GT(nv.n_rest, 0);
+  std::printf("self-reenactment: guise %.2f dB, SSIM %.3f (after the first frame %.2f, %.3f); "
+              "naive %.2f, %.3f (%.2f, %.3f)\n",
+              g.psnr / g.n, g.ssim / g.n, g.psnr_rest / g.n_rest, g.ssim_rest / g.n_rest,
+              nv.psnr / nv.n, nv.ssim / nv.n, nv.psnr_rest / nv.n_rest, nv.ssim_rest / nv.n_rest);
+  EXPECT_GE(g.psnr / g.n, kMinPsnrDb);
+  EXPECT_GE(g.ssim / g.n, kMinSsim);
+  EXPECT_GT(g.psnr_rest / g.n_rest, nv.psnr_rest / nv.n_rest);
+  EXPECT_GT(g.ssim_rest / g.n_rest, nv.ssim_rest / nv.n_rest);
 }
 
 }  // namespace
