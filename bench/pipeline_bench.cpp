@@ -1,5 +1,6 @@
 // The whole per-frame chain (issue 5), on one core (cv::setNumThreads(1)): 640x480 MJPEG
-// decode, tracking, transfer, CPU render, 1280x720 YUYV conversion. The stages alone are
+// decode, tracking, transfer, CPU render, 1280x720 YUYV conversion (the pipeline attaches
+// it to the frame, converting only what changed; the v4l2 sink writes those bytes). The stages alone are
 // in track_bench, transfer_bench and render_bench.
 // Run: build/bench/pipeline_bench --benchmark_format=json
 #include <benchmark/benchmark.h>
@@ -75,7 +76,8 @@ void BM_WholePipeline(benchmark::State& state) {
       state.SkipWithError(out.error().message.c_str());
       break;
     }
-    bgr_to_yuyv(out->pixels(), yuyv, scratch);
+    // What the v4l2 sink does: the renderer's attached YUYV, else a whole conversion.
+    if (out->yuyv() == nullptr) bgr_to_yuyv(out->pixels(), yuyv, scratch);
     ok += p->face().ok;
     ++n;
     i = (i + 1) % frames.size();

@@ -105,8 +105,21 @@ class Frame {
   int width() const { return buffer_.mat().cols; }
   int height() const { return buffer_.mat().rows; }
 
+  /// \brief The pixels already converted to YUYV (height x width, CV_8UC2), when the
+  /// producer attached them after its last write; null otherwise. A sink that writes YUYV
+  /// takes these bytes instead of converting the frame again (and again, when the output
+  /// thread repeats a frame).
+  const cv::Mat* yuyv() const { return yuyv_ ? &yuyv_.mat() : nullptr; }
+  /// \brief Attaches \p bytes as yuyv() (the key holder fills them with the conversion of
+  /// pixels(), and writes no pixel afterwards).
+  cv::Mat& attach_yuyv(const Key&, BufferPool::Ref bytes) {
+    yuyv_ = std::move(bytes);
+    return yuyv_.mat();
+  }
+
  private:
   BufferPool::Ref buffer_;
+  BufferPool::Ref yuyv_;
   std::uint64_t sequence_ = 0;
   TimestampNs timestamp_ = 0;
 };

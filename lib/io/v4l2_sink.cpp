@@ -181,6 +181,13 @@ Result<void> V4l2Sink::write(const RenderedFrame& frame) {
                                   format_.height));
   }
   if (format_.pixel_format == PixelFormat::kYuyv) {
+    // The renderer's own conversion, when it attached one (only the changed part of the
+    // frame was converted).
+    if (const cv::Mat* y = frame.yuyv(); y != nullptr && y->rows == bgr.rows &&
+                                          y->cols == bgr.cols && y->type() == CV_8UC2 &&
+                                          y->isContinuous()) {
+      return write_all(y->data, y->total() * y->elemSize());
+    }
     bgr_to_yuyv(bgr, out_, scratch_);
   } else {
     bgr_to_i420(bgr, out_);

@@ -66,6 +66,10 @@ Pipeline::Pipeline(const Settings& settings, track::Tracker tracker, transfer::T
                    std::unique_ptr<render::AvatarRenderer> renderer)
     : settings_(settings),
       pool_(settings.output.width, settings.output.height, CV_8UC3, kOutputPoolSize),
+      yuyv_pool_(settings.output.pixel_format == PixelFormat::kYuyv
+                     ? std::make_unique<BufferPool>(settings.output.width, settings.output.height,
+                                                    CV_8UC2, kOutputPoolSize)
+                     : nullptr),
       tracker_(std::move(tracker)),
       transfer_(std::move(transfer)),
       renderer_(std::move(renderer)) {}
@@ -247,6 +251,10 @@ Result<RenderedFrame> Pipeline::render(const render::OralCavityInput* oral, Time
   auto out = acquire_frame(t);
   if (!out) return out;
   if (auto r = renderer_->render(input_, oral, *out); !r) return r.error();
+  if (yuyv_pool_) {
+    // A frame without its YUYV (the pool ran dry) is converted by the sinks.
+    if (auto bytes = yuyv_pool_->acquire()) renderer_->attach_yuyv(*out, std::move(*bytes));
+  }
   return out;
 }
 

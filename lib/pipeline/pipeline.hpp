@@ -132,6 +132,9 @@ class Pipeline {
 
   Settings settings_;
   BufferPool pool_;
+  /// YUYV of each output frame, converted here (the renderer knows what changed) so the
+  /// sinks do not convert it again; null unless the output format is YUYV.
+  std::unique_ptr<BufferPool> yuyv_pool_;
   track::Tracker tracker_;
   transfer::Transfer transfer_;
   transfer::NeutralCapture capture_;

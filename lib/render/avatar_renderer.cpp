@@ -443,6 +443,17 @@ Result<void> AvatarRenderer::set_texture_weight(float weight) {
   return {};
 }
 
+void AvatarRenderer::attach_yuyv(RenderedFrame& frame, BufferPool::Ref bytes) {
+  if (!frame || !bytes) return;
+  const cv::Mat& m = bytes.mat();
+  if (m.rows != frame.height() || m.cols != frame.width() || m.type() != CV_8UC2 ||
+      !m.isContinuous()) {
+    return;
+  }
+  convert_yuyv(frame, std::span<std::uint8_t>(m.data, m.total() * m.elemSize()));
+  frame.attach_yuyv(RenderAccess::key(), std::move(bytes));
+}
+
 void AvatarRenderer::convert_yuyv(const RenderedFrame& frame, std::span<std::uint8_t> out) {
   const cv::Mat& bgr = frame.pixels();
   const bool last = bgr.data != nullptr && bgr.data == last_out_ && bgr.size() == options_.output &&

@@ -145,6 +145,11 @@ class AvatarRenderer {
   /// mouth, composited on the CPU) converted over it. Any other frame is converted whole.
   /// Allocation-free after the first call.
   void convert_yuyv(const RenderedFrame& frame, std::span<std::uint8_t> out);
+  /// \brief convert_yuyv() of \p frame into \p bytes (a buffer of frame-height x
+  /// frame-width CV_8UC2), attached to the frame as RenderedFrame::yuyv() for the sinks.
+  /// Call it right after render() wrote the frame. A buffer of another size or type is
+  /// not attached (the sinks then convert the frame themselves).
+  void attach_yuyv(RenderedFrame& frame, BufferPool::Ref bytes);
   /// \brief Whether convert_yuyv() takes the GLES shader pass's YUYV (chosen at create()).
   bool yuyv_in_shader() const { return yuyv_shader_; }
   /// \brief Whether the last convert_yuyv() took the shader pass's bytes.

@@ -1,10 +1,13 @@
 #include "pipeline/pipeline.hpp"
 
 #include <cstdio>
+#include <cstring>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "core/pixel_format.hpp"
 #include "io/open.hpp"
 #include "support/data.hpp"
 
@@ -187,6 +190,45 @@ TEST(Pipeline, RunsOutOfFramesRatherThanAllocating) {
   }
   held.pop_back();
   EXPECT_TRUE((*p)->neutral().ok()) << "a returned frame is reused";
+}
+
+// With a YUYV output, every frame carries its YUYV, converted where the frame changed:
+// byte for byte what converting the whole frame gives, camera mouth and all.
+TEST(Pipeline, YuyvOutputFramesCarryTheirOwnConversion) {
+  Settings s;
+  s.output = {640, 360, 30, PixelFormat::kYuyv};
+  s.backend = render::Backend::kCpu;
+  auto p = Pipeline::create(s);
+  ASSERT_TRUE(p.ok()) << p.error().message;
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  ASSERT_TRUE(src.ok());
+  std::vector<std::uint8_t> whole(frame_bytes(PixelFormat::kYuyv, 640, 360));
+  cv::Mat scratch;
+  int n = 0, mouths = 0;
+  auto check = [&](const RenderedFrame& f, const char* what) {
+    ASSERT_NE(f.yuyv(), nullptr) << what << " " << n;
+    bgr_to_yuyv(f.pixels(), whole, scratch);
+    ASSERT_EQ(f.yuyv()->total() * f.yuyv()->elemSize(), whole.size());
+    EXPECT_EQ(0, std::memcmp(f.yuyv()->data, whole.data(), whole.size())) << what << " " << n;
+  };
+  check(*(*p)->neutral(), "neutral");
+  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
+    auto out = (*p)->process(*cam);
+    ASSERT_TRUE(out.ok());
+    check(*out, "frame");
+    mouths += (*p)->renderer().last_used_user_mouth();
+    ++n;
+  }
+  EXPECT_EQ(n, 120);
+  EXPECT_GT(mouths, 10) << "the user's mouth was composited in some frames";
+  check(*(*p)->rerender(), "rerender");
+
+  // Other formats carry none: the sinks convert.
+  Settings i420 = s;
+  i420.output.pixel_format = PixelFormat::kI420;
+  auto q = Pipeline::create(i420);
+  ASSERT_TRUE(q.ok());
+  EXPECT_EQ((*q)->neutral()->yuyv(), nullptr);
 }
 
 }  // namespace
