@@ -65,10 +65,12 @@ Style style_for(std::string_view name) {
     return {{160, 90, 20}, {60, 210, 250}, {20, 120, 200}, {30, 60, 90}, {60, 60, 200},
             {40, 30, 90}, {255, 255, 255}, {60, 140, 40}};
   }
-  // robot: brushed steel on dark teal, eyes of a cyan LED ring round a dark lens (the pupil
-  // is the darkest part of the eye, as on the other avatars, so the gaze reads the same)
+  // robot: brushed steel on dark teal; eyes of white glass with a blue LED ring round a
+  // dark lens, so that, as on the other avatars and on people, the pupil is the darkest
+  // part of the eye and the sclera its brightest (with white pupils on a dark sclera the
+  // gaze read backwards)
   return {{70, 60, 20}, {175, 170, 165}, {90, 85, 80}, {60, 60, 60}, {80, 80, 80},
-          {25, 25, 25}, {60, 40, 20}, {255, 230, 60}, true};
+          {25, 25, 25}, {235, 230, 220}, {170, 110, 0}, true};
 }
 
 std::vector<cv::Point> poly(const Landmarks& p, int from, int to) {
@@ -124,19 +126,19 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
     head.emplace_back(cvRound((centre.x + std::cos(t) * 0.98 * scale) * 16),
                       cvRound((centre.y - 0.12 * scale - std::sin(t) * (st.robot ? 0.85 : 1.05) * scale) * 16));
   }
+  // Every head follows the jaw line, the robot's too: a box-shaped head, which it had
+  // before, was found by face detectors in only 62% of the quality clip's frames.
+  fill(a.image, head, st.skin);
+  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{head}, true, st.skin_edge,
+                std::max(2, size / 90), cv::LINE_AA, sh);
   if (st.robot) {
-    cv::Rect box(cvRound(centre.x - 1.0 * scale), cvRound(centre.y - 1.0 * scale),
-                 cvRound(2.0 * scale), cvRound(2.25 * scale));
-    cv::rectangle(a.image, box, st.skin, cv::FILLED, cv::LINE_AA);
-    cv::rectangle(a.image, box, st.skin_edge, std::max(2, size / 100), cv::LINE_AA);
-    for (int k = 0; k < 5; ++k) {  // rivets
-      cv::circle(a.image, cv::Point(box.x + box.width * (k + 1) / 6, box.y + size / 40), size / 120,
-                 st.skin_edge, cv::FILLED, cv::LINE_AA);
+    for (int k = 0; k < 5; ++k) {  // rivets along the crown, above the brows
+      const double t = kPi * (k + 4) / 12.0;
+      cv::circle(a.image,
+                 cv::Point(cvRound(centre.x + std::cos(t) * 0.8 * scale),
+                           cvRound(centre.y - 0.12 * scale - std::sin(t) * 0.78 * scale)),
+                 size / 120, st.skin_edge, cv::FILLED, cv::LINE_AA);
     }
-  } else {
-    fill(a.image, head, st.skin);
-    cv::polylines(a.image, std::vector<std::vector<cv::Point>>{head}, true, st.skin_edge,
-                  std::max(2, size / 90), cv::LINE_AA, sh);
   }
   // Brows.
   for (int from : {17, 22}) {
@@ -171,12 +173,13 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   // Mouth: lips, then the dark interior between the inner lips.
   fill(a.image, poly(p, 48, 59), st.lips);
   fill(a.image, poly(p, 60, 67), st.mouth);
-  if (st.robot) {  // grille
+  if (st.robot) {  // grille on the lips, not across the opening (it would hang in it)
     for (int k = 1; k < 8; ++k) {
       const float x = p(48, 0) + (p(54, 0) - p(48, 0)) * k / 8.f;
-      cv::line(a.image, cv::Point(cvRound(x * 16), cvRound(p(51, 1) * 16)),
-               cv::Point(cvRound(x * 16), cvRound(p(57, 1) * 16)), st.skin_edge,
-               std::max(1, size / 200), cv::LINE_AA, sh);
+      const auto at = [&](float y) { return cv::Point(cvRound(x * 16), cvRound(y * 16)); };
+      const int w = std::max(1, size / 200);
+      cv::line(a.image, at(p(51, 1)), at(p(62, 1)), st.skin_edge, w, cv::LINE_AA, sh);
+      cv::line(a.image, at(p(66, 1)), at(p(57, 1)), st.skin_edge, w, cv::LINE_AA, sh);
     }
   }
   return a;

@@ -137,14 +137,14 @@ TEST(Quality, TakeoFollowsTheDriver) {
   EXPECT_GE(q.darkness, kMinDarkness) << "the open mouth must be dark inside";
 }
 
-// Every target of the issue, on the two built-ins the landmarker finds in every frame
-// (the robot it finds in two thirds: not held to them).
-void expect_builtin_follows_the_driver(const std::string& name) {
+// Every target of the issue on the built-ins (the robot's mouth not: 0.87, the grille on
+// its lips blurs the lip line for the landmarker; docs/rendering.md).
+void expect_builtin_follows_the_driver(const std::string& name, bool mouth = true) {
   auto av = avatar::make_builtin_avatar(name);
   ASSERT_TRUE(av.ok());
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
-  EXPECT_GE(q.mouth, kMinMouth);
+  if (mouth) EXPECT_GE(q.mouth, kMinMouth);
   EXPECT_GE(q.eyes, kMinEyes);
   EXPECT_GE(q.roll, kMinRoll);
   EXPECT_GE(q.yaw, kMinYaw);
@@ -154,6 +154,7 @@ void expect_builtin_follows_the_driver(const std::string& name) {
 
 TEST(Quality, MaskFollowsTheDriver) { expect_builtin_follows_the_driver("mask"); }
 TEST(Quality, CartoonFollowsTheDriver) { expect_builtin_follows_the_driver("cartoon"); }
+TEST(Quality, RobotFollowsTheDriver) { expect_builtin_follows_the_driver("robot", false); }
 
 // The benchmark tells a puppet without a mouth interior from one with: the naive 2D
 // puppet's mouth gets brighter as it opens (stretched lips).
