@@ -260,34 +260,25 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
                     output[i]);
       }
     }
-    double psnr = 0, ssim = 0, psnr_rest = 0, ssim_rest = 0;
-    int n = 0, n_rest = 0;
-    FILE* per_frame = nullptr;
+    const quality::Reenactment r = quality::reenactment(output, sh.driver, sh.driver_features);
     if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
-      per_frame = std::fopen((std::filesystem::path(dir) / (std::string("self_") +
-                                                            (naive ? "naive" : "guise") +
-                                                            "_psnr.csv")).c_str(), "w");
-      if (per_frame) std::fprintf(per_frame, "frame,psnr_db,ssim\n");
+      const auto path = std::filesystem::path(dir) /
+                        (std::string("self_") + (naive ? "naive" : "guise") + "_psnr.csv");
+      if (FILE* f = std::fopen(path.c_str(), "w")) {
+        std::fprintf(f, "frame,psnr_db,ssim\n");
+        for (std::size_t k = 0; k < r.frame.size(); ++k)
+          std::fprintf(f, "%d,%.3f,%.4f\n", r.frame[k], r.psnr_db[k], r.ssim[k]);
+        std::fclose(f);
+      }
     }
-    for (std::size_t i = 0; i < output.size() && i < sh.driver.size(); ++i) {
-      if (!sh.driver_features[i].found) continue;
-      const double p = quality::psnr(output[i], sh.driver[i], sh.driver_features[i].box);
-      const double q = quality::ssim(output[i], sh.driver[i], sh.driver_features[i].box);
-      if (per_frame) std::fprintf(per_frame, "%zu,%.3f,%.4f\n", i, p, q);
-      psnr += p;
-      ssim += q;
-      ++n;
-      if (i > 0) psnr_rest += p, ssim_rest += q, ++n_rest;
-    }
-    if (per_frame) std::fclose(per_frame);
     // Frame 0 is the avatar itself: the naive puppet returns it untouched (PSNR capped at
     // 100 dB), which alone lifts its mean by half a decibel. The other frames compare the
     // puppets on what they animate.
-    state.counters["psnr_db_after_first"] = n_rest ? psnr_rest / n_rest : 0;
-    state.counters["ssim_after_first"] = n_rest ? ssim_rest / n_rest : 0;
-    state.counters["psnr_db"] = n ? psnr / n : 0;
-    state.counters["ssim"] = n ? ssim / n : 0;
-    state.counters["frames"] = n;
+    state.counters["psnr_db_after_first"] = r.mean_psnr_db_after_first;
+    state.counters["ssim_after_first"] = r.mean_ssim_after_first;
+    state.counters["psnr_db"] = r.mean_psnr_db;
+    state.counters["ssim"] = r.mean_ssim;
+    state.counters["frames"] = static_cast<double>(r.frame.size());
     const auto ncc = quality::privacy_ncc(sh.driver_features, sh.driver, output);
     state.counters["privacy_max_ncc"] = ncc.empty() ? 0 : *std::max_element(ncc.begin(), ncc.end());
   }

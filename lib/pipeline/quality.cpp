@@ -335,6 +335,34 @@ std::vector<Features> features_of_points(const std::vector<cv::Mat>& frames,
   return f;
 }
 
+Reenactment reenactment(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& driver,
+                        const std::vector<Features>& features) {
+  Reenactment r;
+  double rest_p = 0, rest_s = 0;
+  int rest = 0;
+  const std::size_t n = std::min({output.size(), driver.size(), features.size()});
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!features[i].found) continue;
+    const double p = psnr(output[i], driver[i], features[i].box);
+    const double q = ssim(output[i], driver[i], features[i].box);
+    r.frame.push_back(static_cast<int>(i));
+    r.psnr_db.push_back(p);
+    r.ssim.push_back(q);
+    r.mean_psnr_db += p;
+    r.mean_ssim += q;
+    if (i > 0) rest_p += p, rest_s += q, ++rest;
+  }
+  if (!r.frame.empty()) {
+    r.mean_psnr_db /= static_cast<double>(r.frame.size());
+    r.mean_ssim /= static_cast<double>(r.frame.size());
+  }
+  if (rest > 0) {
+    r.mean_psnr_db_after_first = rest_p / rest;
+    r.mean_ssim_after_first = rest_s / rest;
+  }
+  return r;
+}
+
 std::vector<Features> measure_all(Landmarker& landmarker, const std::vector<cv::Mat>& frames) {
   std::vector<Features> f;
   f.reserve(frames.size());

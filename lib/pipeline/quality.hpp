@@ -79,6 +79,18 @@ double psnr(const cv::Mat& a, const cv::Mat& b, cv::Rect box);
 /// \brief Mean SSIM (Wang et al. 2004: 11x11 Gaussian window, sigma 1.5, grey levels) of
 /// \p a against \p b over \p box (clipped).
 double ssim(const cv::Mat& a, const cv::Mat& b, cv::Rect box);
+/// \brief PSNR and SSIM of a self-reenactment over the driver's face box, per frame with a
+/// face and their means; also over the frames after the first (frame 0 is the avatar
+/// itself, which a puppet may return untouched at psnr()'s 100 dB cap).
+struct Reenactment {
+  std::vector<int> frame;  ///< the frames measured (the driver shows a face)
+  std::vector<double> psnr_db, ssim;
+  double mean_psnr_db = 0, mean_ssim = 0;
+  double mean_psnr_db_after_first = 0, mean_ssim_after_first = 0;
+};
+Reenactment reenactment(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& driver,
+                        const std::vector<Features>& driver_features);
+
 /// \brief Normalised cross-correlation of the grey patches of \p a and \p b at \p box
 /// (clipped); 0 when either patch is flat.
 double ncc(const cv::Mat& a, const cv::Mat& b, cv::Rect box);

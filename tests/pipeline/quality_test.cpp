@@ -222,36 +222,22 @@ TEST(Quality, SelfReenactmentShowsTheDriver) {
   ASSERT_FALSE(ncc.empty());
   EXPECT_GT(*std::max_element(ncc.begin(), ncc.end()), kMaxPrivacyNcc);
   // And it shows the driver well: PSNR and SSIM over the face box, mean over the frames;
-  // better than the naive puppet on every frame but the first (the avatar itself, which
-  // the puppet returns untouched).
-  struct Mean {
-    double psnr = 0, ssim = 0, psnr_rest = 0, ssim_rest = 0;
-    int n = 0, n_rest = 0;
-  };
-  auto measure = [&](const std::vector<cv::Mat>& out) {
-    Mean m;
-    for (std::size_t i = 0; i < out.size() && i < c.frames.size(); ++i) {
-      if (!c.features[i].found) continue;
-      const double p = psnr(out[i], c.frames[i], c.features[i].box);
-      const double q = ssim(out[i], c.frames[i], c.features[i].box);
-      m.psnr += p, m.ssim += q, ++m.n;
-      if (i > 0) m.psnr_rest += p, m.ssim_rest += q, ++m.n_rest;
-    }
-    return m;
-  };
+  // and, over the frames after the first (the avatar itself, which the puppet returns
+  // untouched), better than the naive puppet.
   auto puppet = NaivePuppet::create(*av, c.frames.front().size(), render::Framing::kKeep);
   ASSERT_TRUE(puppet.ok()) << puppet.error().message;
-  const Mean g = measure(r->output), nv = measure(run_naive(**puppet, c.features));
-  ASSERT_GT(g.n_rest, 0);
-  ASSERT_GT(nv.n_rest, 0);
+  const Reenactment g = reenactment(r->output, c.frames, c.features);
+  const Reenactment nv = reenactment(run_naive(**puppet, c.features), c.frames, c.features);
+  ASSERT_GT(g.frame.size(), 1u);
+  ASSERT_EQ(nv.frame, g.frame);
   std::printf("self-reenactment: guise %.2f dB, SSIM %.3f (after the first frame %.2f, %.3f); "
               "naive %.2f, %.3f (%.2f, %.3f)\n",
-              g.psnr / g.n, g.ssim / g.n, g.psnr_rest / g.n_rest, g.ssim_rest / g.n_rest,
-              nv.psnr / nv.n, nv.ssim / nv.n, nv.psnr_rest / nv.n_rest, nv.ssim_rest / nv.n_rest);
-  EXPECT_GE(g.psnr / g.n, kMinPsnrDb);
-  EXPECT_GE(g.ssim / g.n, kMinSsim);
-  EXPECT_GT(g.psnr_rest / g.n_rest, nv.psnr_rest / nv.n_rest);
-  EXPECT_GT(g.ssim_rest / g.n_rest, nv.ssim_rest / nv.n_rest);
+              g.mean_psnr_db, g.mean_ssim, g.mean_psnr_db_after_first, g.mean_ssim_after_first,
+              nv.mean_psnr_db, nv.mean_ssim, nv.mean_psnr_db_after_first, nv.mean_ssim_after_first);
+  EXPECT_GE(g.mean_psnr_db, kMinPsnrDb);
+  EXPECT_GE(g.mean_ssim, kMinSsim);
+  EXPECT_GT(g.mean_psnr_db_after_first, nv.mean_psnr_db_after_first);
+  EXPECT_GT(g.mean_ssim_after_first, nv.mean_ssim_after_first);
 }
 
 }  // namespace

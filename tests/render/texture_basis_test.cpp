@@ -162,18 +162,31 @@ RenderInput talking(const AvatarRenderer& r, float open) {
   return in;
 }
 
-TEST(TextureInRenderer, WeightZeroIsBitIdenticalToNoTexture) {
-  auto basis = std::make_shared<const TextureBasis>(committed_basis());
-  ASSERT_GT(basis->size, 0);
-  const auto a = avatar::make_builtin_avatar("mask", 512).value();
+// The mask on two CPU renderers: r0 without the committed texture basis, r1 with it.
+// The renderers keep a pointer to the avatar: it lives as long as they do.
+struct PlainAndTextured {
+  avatar::Avatar a = avatar::make_builtin_avatar("mask", 512).value();
   RenderOptions plain;
-  plain.backend = Backend::kCpu;
-  RenderOptions textured = plain;
-  textured.texture = basis;
-  auto r0 = AvatarRenderer::create(plain).value();
-  auto r1 = AvatarRenderer::create(textured).value();
-  ASSERT_TRUE(r0->set_avatar(a).ok());
-  ASSERT_TRUE(r1->set_avatar(a).ok());
+  std::unique_ptr<AvatarRenderer> r0, r1;
+  PlainAndTextured() {
+    auto basis = std::make_shared<const TextureBasis>(committed_basis());
+    EXPECT_GT(basis->size, 0);
+    if (basis->size <= 0) return;  // r0 and r1 stay null
+    plain.backend = Backend::kCpu;
+    RenderOptions textured = plain;
+    textured.texture = basis;
+    r0 = AvatarRenderer::create(plain).value();
+    r1 = AvatarRenderer::create(textured).value();
+    if (!r0->set_avatar(a).ok() || !r1->set_avatar(a).ok()) r0.reset(), r1.reset();
+  }
+};
+
+TEST(TextureInRenderer, WeightZeroIsBitIdenticalToNoTexture) {
+  PlainAndTextured t;
+  const RenderOptions& plain = t.plain;
+  auto& r0 = t.r0;
+  auto& r1 = t.r1;
+  ASSERT_TRUE(r0 && r1) << "the basis or the avatar did not load";
   BufferPool pool(plain.output.width, plain.output.height, CV_8UC3, 3);
   RenderedFrame f0(*pool.acquire(), 0, 0), f1(*pool.acquire(), 0, 0), f2(*pool.acquire(), 0, 0);
   const RenderInput in = talking(*r0, 25);
@@ -197,17 +210,11 @@ TEST(TextureInRenderer, WeightZeroIsBitIdenticalToNoTexture) {
 }
 
 TEST(TextureInRenderer, ChangesOnlyTheFaceAndKeepsTheOralCavityAndEyes) {
-  auto basis = std::make_shared<const TextureBasis>(committed_basis());
-  ASSERT_GT(basis->size, 0);
-  const auto a = avatar::make_builtin_avatar("mask", 512).value();
-  RenderOptions plain;
-  plain.backend = Backend::kCpu;
-  RenderOptions textured = plain;
-  textured.texture = basis;
-  auto r0 = AvatarRenderer::create(plain).value();
-  auto r1 = AvatarRenderer::create(textured).value();
-  ASSERT_TRUE(r0->set_avatar(a).ok());
-  ASSERT_TRUE(r1->set_avatar(a).ok());
+  PlainAndTextured t;
+  const RenderOptions& plain = t.plain;
+  auto& r0 = t.r0;
+  auto& r1 = t.r1;
+  ASSERT_TRUE(r0 && r1) << "the basis or the avatar did not load";
   BufferPool pool(plain.output.width, plain.output.height, CV_8UC3, 2);
   RenderedFrame f0(*pool.acquire(), 0, 0), f1(*pool.acquire(), 0, 0);
   const RenderInput in = talking(*r0, 30);
