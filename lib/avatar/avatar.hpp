@@ -44,6 +44,10 @@ struct Avatar {
   bool has_pupils = false;
   std::vector<cv::Point2f> mouth_interior;  ///< optional polygon; empty = inner lips 60-67
   std::vector<Keyframe> keyframes;          ///< optional expression keyframes
+  /// Foreground matte, CV_8UC1 of the image's size (255 the person: head, hair, ears, neck,
+  /// shoulders; 0 the photo's background), or empty when unknown. Computed once at import
+  /// for photos; the renderer composites every background mode with it.
+  cv::Mat matte;
   BackgroundMode background = BackgroundMode::kKeep;
   cv::Scalar background_colour{0, 0, 0};    ///< BGR, for kColour
   cv::Mat background_image;                 ///< BGR, for kImage
