@@ -1,15 +1,17 @@
 #include "config/config.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
 #include <functional>
 #include <limits>
-#include <sstream>
 #include <system_error>
 
 // Debian's toml++ is a shared library built with exceptions (only the toml::ex ABI is
@@ -18,6 +20,7 @@
 #include <toml++/toml.h>
 
 #include "config/suggest.hpp"
+#include "config/value.hpp"
 
 namespace guise::config {
 namespace {
@@ -83,13 +86,18 @@ std::string describe(const toml::node& n) {
   return "nothing";
 }
 
+/// What a key's value is, so that set_value() can turn text into the right TOML node.
+enum class Kind { kNumber, kInteger, kString, kOther };
+
 /// One key of the schema. assign() checks the TOML type, converts, range-checks and stores;
-/// check() range-checks the value already in a Config (for validate()).
+/// check() range-checks the value already in a Config (for validate()). Both run the same
+/// rule, so the file, command-line overrides and live settings are validated alike.
 struct Field {
   std::string_view table;
   std::string_view key;
   std::function<Issue(const toml::node&, Config&)> assign;
   std::function<Issue(const Config&)> check;
+  Kind kind = Kind::kOther;
 
   std::string full_key() const { return std::string(table) + "." + std::string(key); }
 };
@@ -147,7 +155,7 @@ auto member(Section Config::*section, T Section::*field) {
 template <typename Ref>
 Field number_field(std::string_view table, std::string_view key, Ref ref, NumberRule rule) {
   const double def = ref(defaults());
-  Field f{table, key, {}, {}};
+  Field f{table, key, {}, {}, Kind::kNumber};
   f.check = [=](const Config& c) { return check_number(ref(c), rule, key, def); };
   f.assign = [=](const toml::node& n, Config& c) -> Issue {
     if (!n.is_number()) {
@@ -185,7 +193,7 @@ Issue check_int(int64_t v, const IntRule& r, std::string_view key, int def) {
 template <typename Ref>
 Field int_field(std::string_view table, std::string_view key, Ref ref, IntRule rule) {
   const int def = ref(defaults());
-  Field f{table, key, {}, {}};
+  Field f{table, key, {}, {}, Kind::kInteger};
   f.check = [=](const Config& c) { return check_int(ref(c), rule, key, def); };
   f.assign = [=](const toml::node& n, Config& c) -> Issue {
     if (!n.is_integer()) {
@@ -206,7 +214,7 @@ template <typename Ref>
 Field string_field(std::string_view table, std::string_view key, Ref ref,
                    std::function<Issue(const std::string&)> check) {
   const std::string def = ref(defaults());
-  Field f{table, key, {}, {}};
+  Field f{table, key, {}, {}, Kind::kString};
   f.check = [=](const Config& c) { return check ? check(ref(c)) : std::nullopt; };
   f.assign = [=](const toml::node& n, Config& c) -> Issue {
     if (!n.is_string()) {
@@ -285,7 +293,7 @@ Field sinks_field() {
 Field output_format_field() {
   static const std::vector<std::string_view> kChoices = {"yuyv", "i420"};
   const auto check = one_of("format", kChoices, "yuyv");
-  Field f{"output", "format", {}, {}};
+  Field f{"output", "format", {}, {}, Kind::kString};
   f.check = [=](const Config& c) -> Issue {
     if (c.output.format == PixelFormat::kYuyv || c.output.format == PixelFormat::kI420) {
       return std::nullopt;
@@ -320,6 +328,26 @@ Issue check_background(const std::string& v) {
     return toml_string(v) + " is not a colour: write six hex digits after '#', e.g. " +
            "background = \"#00b140\"";
   }
+  // An image path. A missing file is reported when the image is decoded (a file may appear
+  // before guised starts); one that exists must be a regular file: reading a device such
+  // as /dev/zero or a fifo would never end.
+  struct stat st {};
+  if (v != "keep" && v[0] != '#' && ::stat(v.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {
+    return toml_string(v) + " is " + file_type_text(st.st_mode) +
+           ", not a regular image file: give the path of a PNG or JPEG image, a colour like "
+           "\"#00b140\", or \"keep\"";
+  }
+  return std::nullopt;
+}
+
+Issue check_avatar_directory(const std::string& v) {
+  // Empty means the default folder; a folder that does not exist yet is created on import.
+  struct stat st {};
+  if (!v.empty() && ::stat(v.c_str(), &st) == 0 && !S_ISDIR(st.st_mode)) {
+    return toml_string(v) + " is " + file_type_text(st.st_mode) +
+           ", not a folder: give the folder that holds the avatar packages, or leave it empty "
+           "for $XDG_DATA_HOME/guise/avatars";
+  }
   return std::nullopt;
 }
 
@@ -347,14 +375,17 @@ Issue check_socket(const std::string& v) {
 const std::vector<Field>& schema() {
   static const std::vector<Field> kFields = [] {
     const IntRule kCaptureSize{16, 7680, false, {}};
-    const IntRule kOutputSize{16, 7680, true,
-                              "YUYV and I420 store colour for pixel pairs, so output sizes must "
-                              "be even"};
+    constexpr std::string_view kEven =
+        "YUYV and I420 store colour for pixel pairs, so output sizes must be even";
+    const IntRule kOutputWidth{kMinOutputSize, kMaxOutputWidth, true, kEven};
+    const IntRule kOutputHeight{kMinOutputSize, kMaxOutputHeight, true, kEven};
+    // The landmark filter's limits (pipeline::Pipeline checks the same): beyond 1000 Hz the
+    // One-Euro filter no longer smooths anything at camera rates.
+    const NumberRule kSmoothing{0, 1000, true};
+    const NumberRule kSmoothingBeta{0, 1000, false};
     const IntRule kFps{1, 120, false, {}};
     const NumberRule kFpsRange{1, 120, false};
     const NumberRule kUnit{0, 1, false};
-    const NumberRule kPositive{0, std::numeric_limits<double>::infinity(), true};
-    const NumberRule kNonNegative{0, std::numeric_limits<double>::infinity(), false};
     const auto camera = [](auto field) { return member(&Config::camera, field); };
     const auto output = [](auto field) { return member(&Config::output, field); };
     const auto render = [](auto field) { return member(&Config::render, field); };
@@ -372,15 +403,15 @@ const std::vector<Field>& schema() {
                              NumberRule{0, 3600, true}));
 
     f.push_back(sinks_field());
-    f.push_back(int_field("output", "width", output(&C::Output::width), kOutputSize));
-    f.push_back(int_field("output", "height", output(&C::Output::height), kOutputSize));
+    f.push_back(int_field("output", "width", output(&C::Output::width), kOutputWidth));
+    f.push_back(int_field("output", "height", output(&C::Output::height), kOutputHeight));
     f.push_back(int_field("output", "fps", output(&C::Output::fps), kFps));
     f.push_back(output_format_field());
 
     f.push_back(string_field("avatar", "name", member(&C::avatar, &C::Avatar::name),
                              check_avatar_name));
     f.push_back(string_field("avatar", "directory", member(&C::avatar, &C::Avatar::directory),
-                             {}));
+                             check_avatar_directory));
 
     f.push_back(enum_field("render", "backend", render(&C::Render::backend),
                            {"auto", "gles", "cpu"}));
@@ -393,9 +424,9 @@ const std::vector<Field>& schema() {
                              kUnit));
 
     f.push_back(number_field("tracking", "smoothing",
-                             member(&C::tracking, &C::Tracking::smoothing), kPositive));
+                             member(&C::tracking, &C::Tracking::smoothing), kSmoothing));
     f.push_back(number_field("tracking", "smoothing_beta",
-                             member(&C::tracking, &C::Tracking::smoothing_beta), kNonNegative));
+                             member(&C::tracking, &C::Tracking::smoothing_beta), kSmoothingBeta));
 
     f.push_back(number_field("transfer", "alpha", member(&C::transfer, &C::Transfer::alpha),
                              kUnit));
@@ -512,27 +543,55 @@ Error issues_error(std::vector<Located> issues) {
   return make_error(Errc::kInvalidArgument, std::move(msg));
 }
 
-Result<std::string> read_file(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
+/// Closes a descriptor at the end of a scope.
+struct FdCloser {
+  int fd;
+  ~FdCloser() { ::close(fd); }
+};
+
+Error not_regular(const std::filesystem::path& path, mode_t mode) {
+  if (S_ISDIR(mode)) {
     return make_error(Errc::kIo, path.string() + " is a folder, not a TOML file: point at the "
                                                  "file itself, e.g. " +
                                      (path / "guise.toml").string());
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  return make_error(Errc::kIo, path.string() + " is " + file_type_text(mode) +
+                                   ", not a regular file: the config must be a plain TOML file "
+                                   "(reading a fifo or a device could block guised forever)");
+}
+
+Result<std::string> read_file(const std::filesystem::path& path) {
+  // stat() first, for the message; then open without blocking (opening a fifo blocks until
+  // a writer comes) and check the descriptor itself, which cannot be swapped under us.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) return not_regular(path, st.st_mode);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
     const int err = errno;
     return make_error(err == ENOENT ? Errc::kNotFound : Errc::kIo,
                       "cannot open config file " + path.string() + ": " + std::strerror(err) +
                           "; check that it exists and that you may read it");
   }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) {
+  FdCloser closer{fd};
+  if (::fstat(fd, &st) != 0) {
     return make_error(Errc::kIo, "cannot read config file " + path.string() + ": " +
                                      std::strerror(errno));
   }
-  return text.str();
+  if (!S_ISREG(st.st_mode)) return not_regular(path, st.st_mode);
+  std::string text;
+  char buf[8192];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n > 0) {
+      text.append(buf, static_cast<std::size_t>(n));
+    } else if (n == 0) {
+      break;
+    } else if (errno != EINTR) {
+      return make_error(Errc::kIo, "cannot read config file " + path.string() + ": " +
+                                       std::strerror(errno));
+    }
+  }
+  return text;
 }
 
 Result<Config> apply_file(const Config& base, const std::filesystem::path& path) {
@@ -622,6 +681,62 @@ Result<void> validate(const Config& config) {
   }
   if (!issues.empty()) return issues_error(std::move(issues));
   return {};
+}
+
+namespace {
+
+Result<void> set_value_impl(Config& config, std::string_view key, std::string_view text) {
+  const Field* field = nullptr;
+  if (const auto dot = key.find('.'); dot != std::string_view::npos) {
+    field = find_field(key.substr(0, dot), key.substr(dot + 1));
+  } else {
+    for (const Field& f : schema()) {
+      if (f.key != key) continue;
+      if (field != nullptr) {
+        return make_error(Errc::kInvalidArgument,
+                          std::string(key) + " is a key of more than one table: write "
+                                             "TABLE." + std::string(key));
+      }
+      field = &f;
+    }
+  }
+  if (field == nullptr) {
+    const auto keys = config_keys();
+    return make_error(Errc::kNotFound,
+                      "no config key " + std::string(key) + "; the keys are " +
+                          join(std::vector<std::string_view>(keys.begin(), keys.end()), ", "));
+  }
+  auto invalid = [&](const std::string& issue) {
+    return make_error(Errc::kInvalidArgument, std::string(key) + ": " + issue);
+  };
+  Issue issue;
+  switch (field->kind) {
+    case Kind::kNumber: {
+      auto v = parse_number(text);
+      if (!v) return invalid(v.error().message);
+      issue = field->assign(toml::value<double>(*v), config);
+      break;
+    }
+    case Kind::kInteger: {
+      auto v = parse_integer(text);
+      if (!v) return invalid(v.error().message);
+      issue = field->assign(toml::value<int64_t>(*v), config);
+      break;
+    }
+    case Kind::kString:
+      issue = field->assign(toml::value<std::string>(std::string(text)), config);
+      break;
+    case Kind::kOther:
+      return invalid("cannot be set from one value; change it in the config file");
+  }
+  if (issue) return invalid(*issue);
+  return {};
+}
+
+}  // namespace
+
+Result<void> set_value(Config& config, std::string_view key, std::string_view text) {
+  return guarded("setting " + std::string(key), [&] { return set_value_impl(config, key, text); });
 }
 
 std::vector<std::string> config_keys() {

@@ -31,7 +31,7 @@ struct Config {
   struct Output {
     std::vector<std::string> sinks;  ///< [output] sinks: sink specs; empty = auto (loopback "guise")
     int width = 1280;                ///< [output] width (even)
-    int height = 720;                ///< [output] height (even)
+    int height = 720;                ///< [output] height (even, at most 4320)
     int fps = 30;                    ///< [output] fps
     PixelFormat format = PixelFormat::kYuyv;  ///< [output] format: yuyv | i420
 
@@ -97,6 +97,15 @@ Result<Config> parse_config(std::string_view text, std::string_view origin);
 /// in \p base (how drop-ins apply). Arrays such as output.sinks are replaced, not appended.
 Result<Config> apply_config(const Config& base, std::string_view text, std::string_view origin);
 
+/// \brief Sets one key of \p config from \p text (a value as `guisectl set` sends it), with
+/// the very rule the file applies to that key: the one validation of each setting.
+///
+/// \p key is `table.key`, or a bare key that only one table has (`smoothing`). Numbers are
+/// read with parse_number() (config/value.hpp): no spaces around them, no nan/inf/1e999.
+/// Errors: kNotFound for an unknown key, kInvalidArgument (`KEY: what is allowed`) for a
+/// bad value; \p config is then unchanged.
+Result<void> set_value(Config& config, std::string_view key, std::string_view text);
+
 /// \brief Every key the config file accepts, as `table.key`, in the order of the struct.
 std::vector<std::string> config_keys();
 
@@ -110,8 +119,12 @@ Result<std::vector<std::filesystem::path>> config_dropins(const std::filesystem:
 /// applied after it in name order, then the result is validate()d. \p loaded_from receives
 /// the file used (empty = defaults), \p dropins_loaded the drop-ins applied.
 ///
+/// Every file read must be a regular file: a fifo or a device is refused with its path
+/// (never opened in a way that blocks), so a reload cannot hang the daemon.
+///
 /// Errors: kNotFound for a missing explicit file, kIo for a file or folder that cannot be
-/// read, kInvalidArgument for bad content (each problem on its own line, `file:line:col: ...`).
+/// read or is not a regular file, kInvalidArgument for bad content (each problem on its
+/// own line, `file:line:col: ...`).
 Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_path,
                            std::filesystem::path* loaded_from = nullptr,
                            std::vector<std::filesystem::path>* dropins_loaded = nullptr);

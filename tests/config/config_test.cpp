@@ -1,9 +1,12 @@
 #include "config/config.hpp"
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdlib>
+#include <future>
 #include <fstream>
 #include <regex>
 #include <set>
@@ -275,7 +278,7 @@ TEST(ConfigErrors, OutOfRangeValuesNameTheRangeAndAnExample) {
   EXPECT_THAT(error_of("[output]\nfps = 0\n"), HasSubstr("output.fps: 0 is out of range"));
   EXPECT_THAT(error_of("[tracking]\nsmoothing = 0\n"),
               HasSubstr("tracking.smoothing: 0 is out of range: expected a number greater than "
-                        "0, e.g. smoothing = 1"));
+                        "0 and at most 1000, e.g. smoothing = 1"));
   EXPECT_THAT(error_of("[transfer]\nalpha = 1.5\n"),
               HasSubstr("transfer.alpha: 1.5 is out of range: expected a number from 0 to 1"));
   EXPECT_THAT(error_of("[render]\ntexture_weight = -0.1\n"),
@@ -286,6 +289,42 @@ TEST(ConfigErrors, OutOfRangeValuesNameTheRangeAndAnExample) {
   // Far outside int: no silent wrap-around.
   EXPECT_THAT(error_of("[output]\nheight = 4294967296\n"),
               HasSubstr("output.height: 4294967296 is out of range"));
+}
+
+TEST(ConfigErrors, SmoothingBeyondWhatThePipelineTakesIsAFileError) {
+  // The file accepted any positive cutoff and the pipeline then refused it at start, with
+  // no file, line or key.
+  EXPECT_THAT(error_of("[tracking]\nsmoothing = 2000\n"),
+              HasSubstr("/tmp/t.toml:2:13: tracking.smoothing: 2000 is out of range: expected a "
+                        "number greater than 0 and at most 1000"));
+  EXPECT_THAT(error_of("[tracking]\nsmoothing_beta = 1e308\n"),
+              HasSubstr("/tmp/t.toml:2:18: tracking.smoothing_beta: 1e+308 is out of range: "
+                        "expected a number from 0 to 1000"));
+  EXPECT_TRUE(parse_config("[tracking]\nsmoothing = 1000\nsmoothing_beta = 1000\n", kOrigin).ok());
+}
+
+TEST(ConfigErrors, OutputHeightStopsAt4320) {
+  EXPECT_THAT(error_of("[output]\nheight = 4322\n"),
+              HasSubstr("output.height: 4322 is out of range: expected a whole number from 16 to "
+                        "4320"));
+  EXPECT_TRUE(parse_config("[output]\nwidth = 7680\nheight = 4320\n", kOrigin).ok());
+}
+
+TEST(ConfigErrors, PathsMustBeOfTheRightKind) {
+  const fs::path dir = test::temp_dir("kinds");
+  write_text(dir / "file", "x");
+  EXPECT_THAT(error_of("[avatar]\ndirectory = \"" + (dir / "file").string() + "\"\n"),
+              HasSubstr("avatar.directory: \"" + (dir / "file").string() +
+                        "\" is a regular file, not a folder"));
+  EXPECT_THAT(error_of("[avatar]\ndirectory = \"/etc/passwd\"\n"), HasSubstr("not a folder"));
+  EXPECT_TRUE(parse_config("[avatar]\ndirectory = \"" + dir.string() + "\"\n", kOrigin).ok());
+  // Created on the first import.
+  EXPECT_TRUE(parse_config("[avatar]\ndirectory = \"" + (dir / "new").string() + "\"\n", kOrigin).ok());
+  EXPECT_THAT(error_of("[render]\nbackground = \"/dev/zero\"\n"),
+              HasSubstr("/tmp/t.toml:2:14: render.background: \"/dev/zero\" is a character "
+                        "device, not a regular image file"));
+  EXPECT_THAT(error_of("[render]\nbackground = \"" + dir.string() + "\"\n"),
+              HasSubstr("is a folder, not a regular image file"));
 }
 
 TEST(ConfigErrors, OddOutputSizeSaysWhyItMustBeEven) {
@@ -363,6 +402,72 @@ TEST(Validate, ReportsOverriddenValuesByKey) {
   EXPECT_THAT(msg, HasSubstr("output.height: 721 is odd"));
   EXPECT_THAT(msg, HasSubstr("output.format: \"nv12\" is not one of yuyv, i420"));
   EXPECT_THAT(msg, HasSubstr("render.backend: \"vulkan\" is not one of auto, gles, cpu"));
+}
+
+// --- set_value(): live settings -----------------------------------------------------
+
+/// The error of setting \p key to \p text on a default Config, which must stay unchanged.
+std::string set_error(std::string_view key, std::string_view text) {
+  Config c;
+  auto r = set_value(c, key, text);
+  EXPECT_FALSE(r.ok()) << key << " = '" << text << "' was accepted";
+  EXPECT_EQ(c, Config{}) << "a refused value changed the config";
+  return r.ok() ? std::string() : r.error().message;
+}
+
+TEST(SetValue, AppliesTheFilesRuleToText) {
+  Config c;
+  ASSERT_TRUE(set_value(c, "smoothing", "0.5").ok());
+  EXPECT_DOUBLE_EQ(c.tracking.smoothing, 0.5);
+  ASSERT_TRUE(set_value(c, "transfer.alpha", "0.25").ok());
+  EXPECT_DOUBLE_EQ(c.transfer.alpha, 0.25);
+  ASSERT_TRUE(set_value(c, "background", "#00b140").ok());
+  EXPECT_EQ(c.render.background, "#00b140");
+  ASSERT_TRUE(set_value(c, "log_level", "debug").ok());
+  EXPECT_EQ(c.daemon.log_level, "debug");
+  ASSERT_TRUE(set_value(c, "output.width", "640").ok());
+  EXPECT_EQ(c.output.width, 640);
+}
+
+TEST(SetValue, RangesAreTheConfigFilesRanges) {
+  // `set smoothing 1e308` used to answer ok while the pipeline refused it in the log.
+  EXPECT_THAT(set_error("smoothing", "1e308"),
+              HasSubstr("smoothing: 1e+308 is out of range: expected a number greater than 0 and "
+                        "at most 1000"));
+  EXPECT_THAT(set_error("alpha", "7"), HasSubstr("alpha: 7 is out of range: expected a number "
+                                                 "from 0 to 1"));
+  EXPECT_THAT(set_error("texture_weight", "-0.5"), HasSubstr("out of range"));
+  EXPECT_THAT(set_error("output.width", "1279"), HasSubstr("1279 is odd"));
+  EXPECT_THAT(set_error("mouth", "none"), HasSubstr("\"none\" is not one of user, synthetic"));
+  EXPECT_THAT(set_error("log_level", "bogus"), HasSubstr("is not one of trace"));
+}
+
+TEST(SetValue, OneStrictNumberParserForEverySetting) {
+  // " 0.5" was accepted (strtod skips leading space) while "0.5 " was not.
+  for (const char* text : {" 0.5", "0.5 ", "1e999", "nan", "inf", "-inf", "0.5x", "+0.5"}) {
+    EXPECT_THAT(set_error("alpha", text), HasSubstr("alpha: '" + std::string(text) + "' is "))
+        << '"' << text << '"';
+  }
+  EXPECT_THAT(set_error("alpha", ""), HasSubstr("alpha: is empty"));
+  EXPECT_THAT(set_error("output.fps", "30.0"), HasSubstr("is not a whole number"));
+  EXPECT_THAT(set_error("output.fps", "0x1e"), HasSubstr("is not a whole number"));
+}
+
+TEST(SetValue, ADeviceAsBackgroundIsNotAnImage) {
+  // Was reported as "not found".
+  EXPECT_THAT(set_error("background", "/dev/zero"),
+              HasSubstr("background: \"/dev/zero\" is a character device, not a regular image "
+                        "file"));
+}
+
+TEST(SetValue, UnknownAmbiguousAndUnsettableKeys) {
+  Config c;
+  auto unknown = set_value(c, "colour", "red");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.error().code, Errc::kNotFound);
+  EXPECT_THAT(unknown.error().message, HasSubstr("no config key colour"));
+  EXPECT_THAT(set_error("width", "640"), HasSubstr("more than one table: write TABLE.width"));
+  EXPECT_THAT(set_error("output.sinks", "preview"), HasSubstr("cannot be set from one value"));
 }
 
 // --- lookup ---------------------------------------------------------------------------
@@ -448,6 +553,52 @@ TEST(LoadConfig, UnreadableFileIsAnIoError) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, Errc::kIo);
   EXPECT_THAT(r.error().message, HasSubstr("Permission denied"));
+}
+
+/// Runs load_config(\p path) on another thread; if it has not returned after a generous
+/// bound, opens \p path for writing so that a blocked open() returns, and fails.
+Result<Config> load_config_or_unblock(const fs::path& path) {
+  auto loading = std::async(std::launch::async, [path] { return load_config(path); });
+  if (loading.wait_for(std::chrono::seconds(10)) != std::future_status::ready) {
+    ADD_FAILURE() << "load_config(" << path << ") blocked";
+    const int fd = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);
+    if (fd >= 0) ::close(fd);
+  }
+  return loading.get();
+}
+
+TEST(LoadConfig, AFifoIsRefusedWithItsPathInsteadOfBlocking) {
+  // open() on a fifo waited for a writer forever, and SIGTERM could then not stop guised.
+  const fs::path dir = test::temp_dir("fifo");
+  ASSERT_EQ(::mkfifo((dir / "guise.toml").c_str(), 0600), 0);
+  auto r = load_config_or_unblock(dir / "guise.toml");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, Errc::kIo);
+  EXPECT_THAT(r.error().message,
+              HasSubstr((dir / "guise.toml").string() + " is a fifo, not a regular file"));
+}
+
+TEST(LoadConfig, ADeviceIsRefused) {
+  auto r = load_config_or_unblock("/dev/zero");  // read to the end, it has none
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.error().message, HasSubstr("/dev/zero is a character device, not a regular file"));
+  EXPECT_FALSE(load_config("/dev/null").ok());
+}
+
+TEST(LoadConfig, AFifoOnTheSearchPathIsRefusedNotSkipped) {
+  const fs::path dir = test::temp_dir("fifo-search");
+  ScopedEnv xdg("XDG_CONFIG_HOME", dir.c_str());
+  fs::create_directories(dir / "guise");
+  ASSERT_EQ(::mkfifo((dir / "guise/guise.toml").c_str(), 0600), 0);
+  auto loading = std::async(std::launch::async, [] { return load_config(std::nullopt); });
+  if (loading.wait_for(std::chrono::seconds(10)) != std::future_status::ready) {
+    ADD_FAILURE() << "load_config blocked on the fifo";
+    const int fd = ::open((dir / "guise/guise.toml").c_str(), O_WRONLY | O_NONBLOCK);
+    if (fd >= 0) ::close(fd);
+  }
+  auto r = loading.get();
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.error().message, HasSubstr("is a fifo, not a regular file"));
 }
 
 TEST(LoadConfig, BrokenFileOnTheSearchPathIsReportedNotSkipped) {
