@@ -26,6 +26,10 @@ class Sink {
   /// \brief Writes one frame (complete, or an error). The frame has the OutputFormat size.
   virtual Result<void> write(const RenderedFrame& frame) = 0;
   virtual std::string description() const = 0;
+  /// \brief Finishes the output (a y4m file is published here); an error says what was
+  /// lost. Called once, from the thread that wrote; the destructor closes a sink that was
+  /// not closed, logging what close() would have returned.
+  virtual Result<void> close() { return {}; }
 };
 
 }  // namespace guise::io
