@@ -23,6 +23,12 @@ bool is_safe_avatar_name(const std::string& name) {
 
 namespace {
 
+/// Refused rather than ignored: a client must not believe expressions were recorded.
+constexpr std::string_view kNoExpressionCapture =
+    "calibrate --expressions is not available yet: this version captures only the neutral "
+    "face (run calibrate without it); recording the avatar's keyframe expressions is "
+    "planned";
+
 Error unsafe_name(const std::string& name) {
   return make_error(Errc::kInvalidArgument,
                     fmt::format("'{}' is not an avatar name (letters, digits, '.', '_', '-'; no "
@@ -110,6 +116,13 @@ ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
       return nlohmann::json{{"imported", opts.name}, {"package", saved->string()}};
     }
     if (r.cmd == "calibrate") {
+      if (!a.empty() && a[0] == "--expressions") {
+        return make_error(Errc::kUnsupported, std::string(kNoExpressionCapture));
+      }
+      if (!a.empty()) {
+        return make_error(Errc::kInvalidArgument,
+                          fmt::format("calibrate: unknown argument '{}'; usage: calibrate", a[0]));
+      }
       engine.recalibrate();
       return nlohmann::json{{"calibrating", true},
                             {"hint", "look at the camera with a relaxed, neutral face for 3 seconds"}};

@@ -544,13 +544,11 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
     return make_error(Errc::kNotFound, fmt::format("no live setting '{}'; live settings: {}", key,
                                                    fmt::join(live_setting_keys(), ", ")));
   }
-  double number = 0;
-  if (k->numeric) {
-    char* end = nullptr;
-    number = std::strtod(value.c_str(), &end);
-    if (value.empty() || *end != '\0' || !std::isfinite(number)) {
-      return make_error(Errc::kInvalidArgument, fmt::format("{}: '{}' is not a number", key, value));
-    }
+  // One validation per setting: the config schema's, as for the file and reload. The value
+  // alone is checked first, so a bad one is refused before an image is decoded.
+  {
+    config::Config probe;
+    if (auto v = config::set_value(probe, key, value); !v) return v.error();
   }
   std::optional<render::Background> background;
   if (key == "background") {  // decode an image here, on the control thread, not per frame
@@ -560,8 +558,7 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
   }
   std::lock_guard lock(pending_mutex_);
   config::Config candidate = options_.config;
-  k->set(candidate, number, value);
-  if (auto v = config::validate(candidate); !v) return v.error();
+  if (auto v = config::set_value(candidate, key, value); !v) return v.error();
   options_.config = std::move(candidate);
   if (background) pending_background_ = std::move(background);
   if (key == "log_level") spdlog::set_level(spdlog::level::from_str(value));

@@ -1,14 +1,18 @@
 // guised: the guise daemon. Options, config, the engine from lib/, signals, sd_notify.
+#include <fcntl.h>
 #include <pthread.h>
 #include <signal.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <systemd/sd-daemon.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <mutex>
 #include <thread>
 #include <fstream>
 #include <optional>
-#include <regex>
 #include <string>
 #include <vector>
 
@@ -17,6 +21,7 @@
 #include <spdlog/spdlog.h>
 
 #include "config/config.hpp"
+#include "config/value.hpp"
 #include "control.hpp"
 #include "avatar/load.hpp"
 #include "ipc/activation.hpp"
@@ -65,12 +70,57 @@ std::optional<Error> resolve_io(const config::Config& c, std::string& source,
   return std::nullopt;
 }
 
+/// True when \p path names something that is there and is not a regular file (a device such
+/// as /dev/stdout, a fifo): written in place, never replaced by a rename.
+bool is_special_file(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode);
+}
+
+/// Checked before anything starts, so an unwritable --stats fails at once instead of after
+/// a whole session: the file is written at exit as PATH.partial, then renamed to PATH.
+std::optional<Error> check_stats_path(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    return guise::make_error(Errc::kInvalidArgument,
+                             fmt::format("--stats {}: is a folder; name a file in it, e.g. {}/"
+                                         "stats.json", path, path));
+  }
+  if (is_special_file(path)) {
+    if (::access(path.c_str(), W_OK) != 0) {
+      return guise::make_error(Errc::kIo, fmt::format("--stats {}: cannot write it: {}", path,
+                                                      std::strerror(errno)));
+    }
+    return std::nullopt;
+  }
+  const std::string tmp = path + ".partial";
+  const bool existed = ::access(tmp.c_str(), F_OK) == 0;
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | O_NONBLOCK, 0644);
+  if (fd < 0) {
+    return guise::make_error(Errc::kIo,
+                             fmt::format("--stats {}: cannot create {}: {}; choose a folder you "
+                                         "may write to", path, tmp, std::strerror(errno)));
+  }
+  ::close(fd);
+  if (!existed) ::unlink(tmp.c_str());
+  return std::nullopt;
+}
+
 bool write_stats(const std::string& path, const nlohmann::json& stats) {
+  if (is_special_file(path)) {
+    std::ofstream f(path);
+    f << stats.dump(2) << '\n';
+    return static_cast<bool>(f.flush());
+  }
   const std::string tmp = path + ".partial";
   {
     std::ofstream f(tmp);
     f << stats.dump(2) << '\n';
-    if (!f) return false;
+    if (!f.flush()) {
+      f.close();
+      std::remove(tmp.c_str());
+      return false;
+    }
   }
   return std::rename(tmp.c_str(), path.c_str()) == 0;
 }
@@ -85,7 +135,7 @@ int main(int argc, char** argv) {
   std::optional<int> fps;
   std::string source;
   std::vector<std::string> sinks;
-  std::uint64_t frames = 0;
+  std::string frames_text = "0";
   app.add_option("-c,--config", config_path, "config file (default: ~/.config/guise/guise.toml, "
                                              "then /etc/guise/guise.toml)");
   app.add_option("-s,--source", source, "v4l2:/dev/videoN | v4l2:CARD | libcamera:ID | "
@@ -93,9 +143,11 @@ int main(int argc, char** argv) {
   app.add_option("-o,--sink", sinks, "v4l2:/dev/videoN | v4l2:guise | y4m:PATH | preview "
                                      "(repeatable)");
   app.add_option("-a,--avatar", avatar, "built-in avatar name, avatar package folder or image");
-  app.add_option("-n,--frames", frames, "stop cleanly after N output frames (0: run until "
-                                        "stopped)");
-  app.add_option("--size", size, "output size WxH (even), e.g. 1280x720");
+  app.add_option("-n,--frames", frames_text, "stop cleanly after N output frames (0: run until "
+                                             "stopped)")
+      ->type_name("N");
+  app.add_option("--size", size, "output size WxH, even, width 16..7680, height 16..4320, e.g. "
+                                 "1280x720");
   app.add_option("--fps", fps, "output frame rate")->check(CLI::Range(1, 120));
   app.add_option("--format", format, "output pixel format: yuyv | i420");
   app.add_option("--log-level", log_level, "trace | debug | info | warn | error");
@@ -107,7 +159,43 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 64;
   }
-  guise::setup_logging(log_level.value_or("info"));
+  // Logging is on before anything is checked, so that every refusal below is printed; the
+  // level asked for applies once it is known to be a level.
+  guise::setup_logging("info");
+  if (log_level) {
+    config::Config probe;
+    if (auto v = config::set_value(probe, "daemon.log_level", *log_level); !v) {
+      return fail(guise::make_error(Errc::kInvalidArgument,
+                                    fmt::format("--log-level {}: use trace, debug, info, warn, "
+                                                "error, critical or off", *log_level)));
+    }
+    spdlog::set_level(spdlog::level::from_str(*log_level));
+  }
+  std::uint64_t frames = 0;
+  if (auto n = guise::config::parse_integer(frames_text); !n || *n < 0) {
+    return fail(guise::make_error(
+        Errc::kInvalidArgument,
+        fmt::format("--frames {}: {}", frames_text,
+                    n ? "the count cannot be negative: give 0 (run until stopped) or more"
+                      : n.error().message)));
+  } else {
+    frames = static_cast<std::uint64_t>(*n);
+  }
+  if (stats_path) {
+    if (auto e = check_stats_path(*stats_path)) return fail(*e);
+  }
+  if (socket && !socket->empty() && std::filesystem::path(*socket).is_relative()) {
+    // Relative to where guised was started, as for any other path on the command line.
+    std::error_code ec;
+    const auto absolute = std::filesystem::absolute(*socket, ec);
+    if (ec) {
+      return fail(guise::make_error(Errc::kInvalidArgument,
+                                    fmt::format("--socket {}: cannot resolve the relative path "
+                                                "({}); give an absolute one", *socket,
+                                                ec.message())));
+    }
+    *socket = absolute.lexically_normal().string();
+  }
 
   // Taken before anything else runs, so the descriptors and LISTEN_* never leak further.
   auto inherited = guise::ipc::take_activation_socket();
@@ -126,13 +214,13 @@ int main(int argc, char** argv) {
   if (fps) cfg.output.fps = *fps;
   if (log_level) cfg.daemon.log_level = *log_level;
   if (size) {
-    std::smatch m;
-    if (!std::regex_match(*size, m, std::regex(R"((\d+)x(\d+))"))) {
-      return fail(guise::make_error(Errc::kInvalidArgument,
-                                    fmt::format("--size {}: write WIDTHxHEIGHT, e.g. 1280x720", *size)));
+    auto parsed = config::parse_size(*size);
+    if (!parsed) {
+      return fail(guise::make_error(parsed.error().code,
+                                    fmt::format("--size {}: {}", *size, parsed.error().message)));
     }
-    cfg.output.width = std::stoi(m[1]);
-    cfg.output.height = std::stoi(m[2]);
+    cfg.output.width = parsed->width;
+    cfg.output.height = parsed->height;
   }
   if (format) {
     auto f = guise::parse_pixel_format(*format);
@@ -251,9 +339,11 @@ int main(int argc, char** argv) {
   }
   const auto stats = (*engine)->stats_json();
   spdlog::info("stopped: {}", (*engine)->status_line());
+  int rc = 0;
   if (stats_path && !write_stats(*stats_path, stats)) {
-    spdlog::error("--stats {}: cannot write the file", *stats_path);
+    rc = fail(guise::make_error(Errc::kIo, fmt::format("--stats {}: cannot write the file: {}",
+                                                       *stats_path, std::strerror(errno))));
   }
   engine->reset();  // closes the sinks: a y4m file is published (renamed) here
-  return 0;
+  return rc;
 }

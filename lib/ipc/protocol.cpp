@@ -1,6 +1,7 @@
 #include "ipc/protocol.hpp"
 
 #include <algorithm>
+#include <cstdint>
 
 #include <fmt/format.h>
 
@@ -48,7 +49,19 @@ std::variant<Request, ProtocolError> parse_request(std::string_view line) {
   Request r;
   for (const auto& [key, value] : j.items()) {
     if (key == "id") {
-      if (!value.is_number_integer()) return ProtocolError{Code::kBadRequest, "\"id\" must be an integer"};
+      if (!value.is_number_integer()) {
+        return ProtocolError{Code::kBadRequest,
+                             fmt::format("\"id\" must be an integer from {} to {}", INT64_MIN,
+                                         INT64_MAX)};
+      }
+      // nlohmann keeps integers above INT64_MAX as unsigned: reading them as int64 would
+      // echo 2^64-1 as -1, so a client could not match its reply.
+      if (value.is_number_unsigned() &&
+          value.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)) {
+        return ProtocolError{Code::kBadRequest,
+                             fmt::format("\"id\" {} is too large: ids are integers from {} to {}",
+                                         value.get<std::uint64_t>(), INT64_MIN, INT64_MAX)};
+      }
       r.id = value.get<std::int64_t>();
     } else if (key == "cmd") {
       if (!value.is_string()) return ProtocolError{Code::kBadRequest, "\"cmd\" must be a string"};
@@ -75,7 +88,8 @@ const std::vector<CommandSpec>& command_table() {
       {"avatar.list", 0, 0, "avatar.list", "list built-in and user avatars"},
       {"avatar.remove", 1, 1, "avatar.remove NAME", "delete a user avatar"},
       {"avatar.use", 1, 1, "avatar.use NAME", "switch to an avatar between two frames"},
-      {"calibrate", 0, 1, "calibrate [--expressions]", "capture the user's neutral face again"},
+      {"calibrate", 0, 1, "calibrate [--expressions]",
+       "capture the user's neutral face again (--expressions: not available yet)"},
       {"commands", 0, 0, "commands", "list the commands"},
       {"get", 1, 1, "get KEY", "read a live setting"},
       {"pause", 0, 0, "pause", "hold the neutral avatar (the camera is not used)"},

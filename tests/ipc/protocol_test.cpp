@@ -40,6 +40,24 @@ TEST(Protocol, MalformedInputGivesCodedErrors) {
   }
 }
 
+TEST(Protocol, IdsAreEchoedExactlyOrRefused) {
+  // The whole int64 range is echoed as sent.
+  for (const char* id : {"9223372036854775807", "-9223372036854775808", "0"}) {
+    auto r = parse_request(std::string(R"({"id": )") + id + R"(, "cmd": "status"})");
+    ASSERT_TRUE(std::holds_alternative<Request>(r)) << id;
+    const std::string reply = result_line(std::get<Request>(r).id, {});
+    EXPECT_NE(reply.find(std::string("\"id\":") + id + ","), std::string::npos) << reply;
+  }
+  // Beyond it the id is refused, not wrapped (2^64-1 used to come back as -1).
+  for (const char* id : {"18446744073709551615", "9223372036854775808", "18446744073709551616"}) {
+    auto r = parse_request(std::string(R"({"id": )") + id + R"(, "cmd": "status"})");
+    ASSERT_TRUE(std::holds_alternative<ProtocolError>(r)) << id;
+    EXPECT_EQ(std::get<ProtocolError>(r).code, Code::kBadRequest);
+    EXPECT_NE(std::get<ProtocolError>(r).message.find("9223372036854775807"), std::string::npos)
+        << std::get<ProtocolError>(r).message;
+  }
+}
+
 TEST(Protocol, CommandTableIsSortedAndChecksArgumentCounts) {
   const auto& t = command_table();
   EXPECT_TRUE(std::is_sorted(t.begin(), t.end(),

@@ -14,6 +14,7 @@ namespace guise::cli {
 namespace {
 
 constexpr int kExitDaemonError = 1;
+constexpr int kExitUsage = 2;
 constexpr int kExitCannotConnect = 3;
 
 struct CommonArgs {
@@ -172,10 +173,19 @@ void add_control(CLI::App& app, int& exit_code) {
     auto common = std::make_shared<CommonArgs>();
     auto expressions = std::make_shared<bool>(false);
     add_common(cmd, *common);
-    cmd->add_flag("--expressions", *expressions, "also record the avatar's keyframe expressions");
+    cmd->add_flag("--expressions", *expressions,
+                  "record the avatar's keyframe expressions: not available yet (refused)");
     cmd->callback([=, &exit_code] {
-      exit_code = run_request(*common, "calibrate",
-                              *expressions ? std::vector<std::string>{"--expressions"} : std::vector<std::string>{});
+      if (*expressions) {
+        // Refused here, before the daemon is asked: accepting it would suggest the
+        // expressions were recorded.
+        std::fprintf(stderr,
+                     "guisectl calibrate: --expressions is not available yet: this version "
+                     "captures only the neutral face; run `guisectl calibrate` without it\n");
+        exit_code = kExitUsage;
+        return;
+      }
+      exit_code = run_request(*common, "calibrate", {});
     });
   }
   {

@@ -30,7 +30,9 @@ int main(int argc, char** argv) {
   CLI::App app{"guisectl - control the guise virtual camera and run its offline tools"};
   app.require_subcommand(1);
   std::string log_level = "warn";
-  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")->capture_default_str();
+  app.add_option("--log-level", log_level, "trace|debug|info|warn|error|critical|off")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   app.set_version_flag("--version", std::string("guisectl ") + GUISE_VERSION);
   int exit_code = 0;
   for (auto fn : guise::cli::registered_commands()) fn(app, exit_code);

@@ -4,19 +4,22 @@
 #include <unistd.h>
 
 #include <cstdio>
-#include <regex>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "avatar/load.hpp"
 #include "command.hpp"
+#include "config/value.hpp"
 #include "io/open.hpp"
 #include "io/y4m_sink.hpp"
 #include "pipeline/pipeline.hpp"
 
 namespace guise::cli {
 namespace {
+
+/// The y4m header's rate is F<fps>:1; beyond this no player or encoder takes it seriously.
+constexpr int kMaxFps = 240;
 
 struct ReplayArgs {
   std::string input;
@@ -34,10 +37,15 @@ int run_replay(const ReplayArgs& a) {
     std::fprintf(stderr, "guisectl replay: %s\n", e.message.c_str());
     return exit_code_for(e.code);
   };
-  std::smatch m;
-  if (!std::regex_match(a.size, m, std::regex(R"((\d+)x(\d+))"))) {
+  const auto size = config::parse_size(a.size);
+  if (!size) {
+    return report(make_error(size.error().code,
+                             fmt::format("--size {}: {}", a.size, size.error().message)));
+  }
+  if (a.fps < 1 || a.fps > kMaxFps) {
     return report(make_error(Errc::kInvalidArgument,
-                             fmt::format("--size {}: write WIDTHxHEIGHT, e.g. 1280x720", a.size)));
+                             fmt::format("--fps {}: the frame rate must be a whole number from 1 "
+                                         "to {}, e.g. --fps 30", a.fps, kMaxFps)));
   }
   auto framing = render::parse_framing(a.framing);
   if (!framing) {
@@ -51,7 +59,7 @@ int run_replay(const ReplayArgs& a) {
   }
   pipeline::Settings settings;
   settings.background_override = std::move(*background);
-  settings.output = {std::stoi(m[1]), std::stoi(m[2]), a.fps, PixelFormat::kI420};
+  settings.output = {size->width, size->height, a.fps, PixelFormat::kI420};
   settings.framing = *framing;
   settings.avatar = a.avatar;
   settings.avatar_dir = avatar::default_avatar_dir();
@@ -98,12 +106,15 @@ void add_replay(CLI::App& app, int& exit_code) {
   cmd->add_option("-a,--avatar", args->avatar, "built-in avatar name, package folder or image")
       ->capture_default_str();
   cmd->add_option("-o,--out", args->out, "output .y4m file")->required();
-  cmd->add_option("--size", args->size, "output WIDTHxHEIGHT (even)")->capture_default_str();
+  cmd->add_option("--size", args->size,
+                  "output WIDTHxHEIGHT, even, width 16..7680, height 16..4320")
+      ->capture_default_str();
   cmd->add_option("--framing", args->framing, "portrait | letterbox | keep")->capture_default_str();
   cmd->add_option("--background", args->background,
                   "keep (the avatar's own) | #rrggbb | an image path: behind the head")
       ->capture_default_str();
-  cmd->add_option("--fps", args->fps, "frame rate written in the y4m header")->capture_default_str();
+  cmd->add_option("--fps", args->fps, "frame rate written in the y4m header, 1..240")
+      ->capture_default_str();
   cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
   cmd->callback([args, &exit_code] { exit_code = run_replay(*args); });
 }
