@@ -89,17 +89,24 @@ Result<nlohmann::json> Client::read_json(std::chrono::milliseconds timeout) {
 }
 
 Result<Reply> Client::call(const std::string& cmd, const std::vector<std::string>& args,
-                           std::chrono::milliseconds timeout) {
+                           std::chrono::milliseconds timeout, const ProgressFn& on_progress) {
   const std::int64_t id = next_id_++;
   nlohmann::json req = {{"id", id}, {"cmd", cmd}};
   if (!args.empty()) req["args"] = args;
   if (auto r = send_raw(req.dump() + "\n"); !r) return r.error();
-  const TimestampNs deadline = monotonic_now_ns() + std::chrono::nanoseconds(timeout).count();
+  const TimestampNs span = std::chrono::nanoseconds(timeout).count();
+  TimestampNs deadline = monotonic_now_ns() + span;
   for (;;) {
     const auto left = std::chrono::nanoseconds(std::max<TimestampNs>(0, deadline - monotonic_now_ns()));
     auto j = read_json(std::chrono::duration_cast<std::chrono::milliseconds>(left));
     if (!j) return j.error();
     if (j->contains("event")) {
+      const auto& data = (*j)["data"];
+      if ((*j)["event"] == "progress" && data.is_object() && data.value("id", nlohmann::json()) == id) {
+        deadline = monotonic_now_ns() + span;
+        if (on_progress) on_progress(data);
+        continue;
+      }
       events_.push_back(std::move(*j));
       continue;
     }

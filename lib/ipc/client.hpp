@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -28,9 +29,16 @@ class Client {
   static Result<Client> connect(const std::filesystem::path& socket_path,
                                 std::chrono::milliseconds timeout = std::chrono::seconds(5));
 
+  /// \brief Receives the data of the `progress` events of a request (docs/ipc.md).
+  using ProgressFn = std::function<void(const nlohmann::json& data)>;
+
   /// \brief Sends one request and waits for its reply (events arriving meanwhile are kept).
+  /// The request's own `progress` events go to \p on_progress (if set), not to
+  /// next_event(); each one also restarts the \p timeout: a slow command that reports
+  /// progress is waited for, a daemon that says nothing is not.
   Result<Reply> call(const std::string& cmd, const std::vector<std::string>& args = {},
-                     std::chrono::milliseconds timeout = std::chrono::seconds(10));
+                     std::chrono::milliseconds timeout = std::chrono::seconds(10),
+                     const ProgressFn& on_progress = nullptr);
   /// \brief Sends raw bytes (tests of malformed input).
   Result<void> send_raw(std::string_view bytes);
   /// \brief The next line from the daemon (a reply or an event), parsed.

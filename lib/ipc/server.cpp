@@ -3,14 +3,17 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <sys/eventfd.h>
+#include <sys/inotify.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -37,6 +40,77 @@ Result<sockaddr_un> make_address(const std::filesystem::path& path) {
 
 }  // namespace
 
+/// Lines for the server's thread from other threads; shared with every Responder, so a
+/// reply that comes after the server is gone goes nowhere instead of crashing.
+struct Server::Mailbox {
+  struct Directed {
+    std::uint64_t client;
+    std::string line;
+    bool final;  ///< the reply: the client may send its next request
+  };
+  std::mutex mutex;
+  std::deque<std::string> events;
+  std::deque<Directed> directed;
+  bool stop_requested = false;
+  io::UniqueFd wake_fd;
+
+  void wake() {
+    const std::uint64_t one = 1;
+    [[maybe_unused]] ssize_t n = ::write(wake_fd.get(), &one, sizeof(one));
+  }
+  void send(std::uint64_t client, std::string line, bool final) {
+    {
+      std::lock_guard lock(mutex);
+      directed.push_back({client, std::move(line), final});
+    }
+    wake();
+  }
+};
+
+struct Responder::State {
+  std::shared_ptr<Server::Mailbox> mailbox;
+  std::uint64_t client = 0;
+  std::optional<std::int64_t> id;
+  std::string cmd;
+  std::mutex mutex;
+  bool answered = false;
+
+  /// True once: the caller sends the reply.
+  bool settle() {
+    std::lock_guard lock(mutex);
+    return !std::exchange(answered, true);
+  }
+  ~State() {
+    if (settle()) {
+      mailbox->send(client,
+                    error_line(id, Code::kFailed,
+                               fmt::format("{}: guised dropped the request without answering "
+                                           "(it is stopping?)", cmd)),
+                    true);
+    }
+  }
+};
+
+void Responder::progress(const nlohmann::json& data) const {
+  {
+    std::lock_guard lock(state_->mutex);
+    if (state_->answered) return;
+  }
+  nlohmann::json d = data.is_object() ? data : nlohmann::json::object();
+  d["id"] = state_->id ? nlohmann::json(*state_->id) : nlohmann::json(nullptr);
+  d["cmd"] = state_->cmd;
+  state_->mailbox->send(state_->client, event_line("progress", d), false);
+}
+
+void Responder::reply(const Result<nlohmann::json>& result) const {
+  if (!state_->settle()) return;
+  state_->mailbox->send(state_->client,
+                        result ? result_line(state_->id, *result)
+                               : error_line(state_->id, code_for(result.error().code),
+                                            result.error().message),
+                        true);
+}
+
 std::filesystem::path default_socket_path() {
   if (const char* x = std::getenv("XDG_RUNTIME_DIR"); x && *x) {
     return std::filesystem::path(x) / "guise/control.sock";
@@ -45,11 +119,12 @@ std::filesystem::path default_socket_path() {
 }
 
 Server::Server(std::filesystem::path path, bool owns_path, io::UniqueFd listen_fd,
-               io::UniqueFd wake_fd, Handler handler, std::string version, ServerLimits limits)
+               std::shared_ptr<Mailbox> mailbox, AsyncHandler handler, std::string version,
+               ServerLimits limits)
     : path_(std::move(path)),
       owns_path_(owns_path),
       listen_fd_(std::move(listen_fd)),
-      wake_fd_(std::move(wake_fd)),
+      mailbox_(std::move(mailbox)),
       handler_(std::move(handler)),
       version_(std::move(version)),
       limits_(limits) {}
@@ -57,16 +132,86 @@ Server::Server(std::filesystem::path path, bool owns_path, io::UniqueFd listen_f
 Server::~Server() {
   // An adopted socket's file is systemd's: it keeps listening on it while guised is down.
   if (!owns_path_) return;
-  // Remove our socket file, but only if it is still ours (same inode as our bound socket).
-  struct stat ours {}, now {};
-  if (listen_fd_ && ::fstat(listen_fd_.get(), &ours) == 0 && ::stat(path_.c_str(), &now) == 0 &&
-      S_ISSOCK(now.st_mode)) {
-    ::unlink(path_.c_str());
+  // Remove our socket file, but only if it is still ours: another daemon (or anyone) may
+  // have put its own socket there since, and that one is not ours to delete.
+  if (check_socket_file()) ::unlink(path_.c_str());
+}
+
+Result<void> Server::check_socket_file() const {
+  if (!owns_path_) return {};
+  struct stat now {};
+  if (::lstat(path_.c_str(), &now) != 0) {
+    return make_error(Errc::kNotFound,
+                      fmt::format("{}: the control socket was removed ({}); clients cannot reach "
+                                  "this guised there any more: restart guised to bind it again",
+                                  path_.string(), std::strerror(errno)));
   }
+  if (now.st_dev != bound_dev_ || now.st_ino != bound_ino_) {
+    return make_error(Errc::kBusy,
+                      fmt::format("{}: the control socket was replaced by another {}; clients "
+                                  "reach that one, not this guised; it is left alone (also at "
+                                  "exit): stop whoever put it there, then restart guised",
+                                  path_.string(), S_ISSOCK(now.st_mode) ? "socket" : "file"));
+  }
+  return {};
+}
+
+AsyncHandler Server::wrap(Handler handler) {
+  return [h = std::move(handler)](const Request& r,
+                                  const Responder&) -> std::optional<Result<nlohmann::json>> {
+    return h(r);
+  };
+}
+
+void Server::watch_socket_file() {
+  if (!owns_path_) return;
+  struct stat st {};
+  if (::lstat(path_.c_str(), &st) == 0) {
+    bound_dev_ = st.st_dev;
+    bound_ino_ = st.st_ino;
+  }
+  // Removing or replacing the file shows as a delete, a move or a create in its folder.
+  io::UniqueFd fd(::inotify_init1(IN_NONBLOCK | IN_CLOEXEC));
+  const std::string dir = path_.parent_path().empty() ? "." : path_.parent_path().string();
+  if (!fd || ::inotify_add_watch(fd.get(), dir.c_str(),
+                                 IN_DELETE | IN_MOVED_FROM | IN_MOVED_TO | IN_CREATE |
+                                     IN_DELETE_SELF | IN_MOVE_SELF) < 0) {
+    spdlog::debug("control: cannot watch {} ({}); a removed socket file is noticed at exit only",
+                  dir, std::strerror(errno));
+    return;
+  }
+  watch_fd_ = std::move(fd);
+}
+
+void Server::on_socket_dir_event() {
+  alignas(inotify_event) char buf[4096];
+  while (::read(watch_fd_.get(), buf, sizeof(buf)) > 0) {
+  }
+  // Said once per change: removed, replaced, back again.
+  auto ok = check_socket_file();
+  std::string problem = ok ? std::string() : ok.error().message;
+  if (problem == socket_problem_) return;
+  if (problem.empty()) {
+    spdlog::info("control: {} is this guised's socket again", path_.string());
+  } else {
+    spdlog::warn("control: {}", problem);
+  }
+  socket_problem_ = std::move(problem);
 }
 
 Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path, Handler handler,
                                                std::string version, ServerLimits limits) {
+  return create(path, wrap(std::move(handler)), std::move(version), limits);
+}
+
+Result<std::unique_ptr<Server>> Server::adopt(io::UniqueFd listen_fd, Handler handler,
+                                              std::string version, ServerLimits limits) {
+  return adopt(std::move(listen_fd), wrap(std::move(handler)), std::move(version), limits);
+}
+
+Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path,
+                                               AsyncHandler handler, std::string version,
+                                               ServerLimits limits) {
   auto addr = make_address(path);
   if (!addr) return addr.error();
   // The folder we create is private (0700). An existing folder keeps its permissions:
@@ -108,13 +253,18 @@ Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path
   if (bound != 0 || ::listen(fd.get(), 64) != 0) {
     return make_error(Errc::kIo, fmt::format("{}: cannot listen: {}", path.string(), std::strerror(errno)));
   }
-  io::UniqueFd wake(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
-  if (!wake) return make_error(Errc::kIo, fmt::format("eventfd(): {}", std::strerror(errno)));
-  return std::unique_ptr<Server>(new Server(path, true, std::move(fd), std::move(wake),
+  auto mailbox = std::make_shared<Mailbox>();
+  mailbox->wake_fd.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
+  if (!mailbox->wake_fd) {
+    return make_error(Errc::kIo, fmt::format("eventfd(): {}", std::strerror(errno)));
+  }
+  std::unique_ptr<Server> server(new Server(path, true, std::move(fd), std::move(mailbox),
                                             std::move(handler), std::move(version), limits));
+  server->watch_socket_file();
+  return server;
 }
 
-Result<std::unique_ptr<Server>> Server::adopt(io::UniqueFd listen_fd, Handler handler,
+Result<std::unique_ptr<Server>> Server::adopt(io::UniqueFd listen_fd, AsyncHandler handler,
                                               std::string version, ServerLimits limits) {
   if (auto ok = check_listening_unix_socket(listen_fd.get()); !ok) return ok.error();
   // accept_clients() drains the backlog until EAGAIN: an inherited socket may be blocking.
@@ -126,34 +276,32 @@ Result<std::unique_ptr<Server>> Server::adopt(io::UniqueFd listen_fd, Handler ha
     return make_error(Errc::kIo, fmt::format("fd {}: cannot make the inherited control socket "
                                              "non-blocking: {}", listen_fd.get(), std::strerror(errno)));
   }
-  io::UniqueFd wake(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
-  if (!wake) return make_error(Errc::kIo, fmt::format("eventfd(): {}", std::strerror(errno)));
+  auto mailbox = std::make_shared<Mailbox>();
+  mailbox->wake_fd.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
+  if (!mailbox->wake_fd) {
+    return make_error(Errc::kIo, fmt::format("eventfd(): {}", std::strerror(errno)));
+  }
   std::filesystem::path path = bound_path(listen_fd.get());
   return std::unique_ptr<Server>(new Server(std::move(path), false, std::move(listen_fd),
-                                            std::move(wake), std::move(handler), std::move(version),
-                                            limits));
-}
-
-void Server::wake() {
-  const std::uint64_t one = 1;
-  [[maybe_unused]] ssize_t n = ::write(wake_fd_.get(), &one, sizeof(one));
+                                            std::move(mailbox), std::move(handler),
+                                            std::move(version), limits));
 }
 
 void Server::stop() {
   {
-    std::lock_guard lock(events_mutex_);
-    stop_requested_ = true;
+    std::lock_guard lock(mailbox_->mutex);
+    mailbox_->stop_requested = true;
   }
-  wake();
+  mailbox_->wake();
 }
 
 void Server::post_event(std::string_view event, const nlohmann::json& data) {
   {
-    std::lock_guard lock(events_mutex_);
-    if (events_.size() >= kMaxPendingEvents) events_.pop_front();
-    events_.push_back(event_line(event, data));
+    std::lock_guard lock(mailbox_->mutex);
+    if (mailbox_->events.size() >= kMaxPendingEvents) mailbox_->events.pop_front();
+    mailbox_->events.push_back(event_line(event, data));
   }
-  wake();
+  mailbox_->wake();
 }
 
 std::size_t Server::client_count() const { return clients_.size(); }
@@ -190,6 +338,7 @@ void Server::accept_clients() {
       continue;
     }
     auto c = std::make_unique<Client>();
+    c->id = next_client_id_++;
     c->fd = std::move(fd);
     queue(*c, greeting_line(version_));
     clients_.push_back(std::move(c));
@@ -222,17 +371,28 @@ void Server::handle_line(Client& c, std::string_view line) {
     queue(c, result_line(req.id, list));
     return;
   }
-  auto result = handler_(req);
-  if (result) {
-    queue(c, result_line(req.id, *result));
+  auto state = std::make_shared<Responder::State>();
+  state->mailbox = mailbox_;
+  state->client = c.id;
+  state->id = req.id;
+  state->cmd = req.cmd;
+  auto result = handler_(req, Responder(state));
+  if (!result) {  // answered later, through the Responder
+    c.awaiting = true;
+    return;
+  }
+  state->settle();  // copies the handler kept must not answer a second time
+  if (*result) {
+    queue(c, result_line(req.id, **result));
   } else {
-    queue(c, error_line(req.id, code_for(result.error().code), result.error().message));
+    queue(c, error_line(req.id, code_for(result->error().code), result->error().message));
   }
 }
 
 void Server::read_client(Client& c) {
   char buf[8192];
-  for (;;) {
+  // Stops reading while a request waits for its reply: the kernel's buffer holds the rest.
+  while (!c.awaiting) {
     const ssize_t n = ::recv(c.fd.get(), buf, sizeof(buf), 0);
     if (n == 0) {  // peer closed; answer what it sent, then close
       c.closing = true;
@@ -244,16 +404,11 @@ void Server::read_client(Client& c) {
       break;
     }
     c.in.append(buf, static_cast<std::size_t>(n));
-    std::size_t start = 0;
-    for (;;) {
-      const std::size_t nl = c.in.find('\n', start);
-      if (nl == std::string::npos) break;
-      handle_line(c, std::string_view(c.in).substr(start, nl - start));
-      if (!c.fd) return;
-      start = nl + 1;
-    }
-    c.in.erase(0, start);
-    if (c.in.size() > kMaxRequestBytes) {
+    process_input(c);
+    if (!c.fd) return;
+    // What follows the last complete line is one request still arriving.
+    const std::size_t nl = c.in.rfind('\n');
+    if (c.in.size() - (nl == std::string::npos ? 0 : nl + 1) > kMaxRequestBytes) {
       queue(c, error_line(std::nullopt, Code::kTooLarge,
                           fmt::format("request over the {} byte limit; connection closed",
                                       kMaxRequestBytes)));
@@ -262,10 +417,26 @@ void Server::read_client(Client& c) {
       break;
     }
   }
-  if (c.closing && !c.in.empty() && c.fd) {  // a last line without '\n'
-    handle_line(c, c.in);
-    c.in.clear();
+  if (c.closing) process_input(c);
+}
+
+void Server::process_input(Client& c) {
+  std::size_t start = 0;
+  while (c.fd && !c.awaiting) {
+    const std::size_t nl = c.in.find('\n', start);
+    if (nl == std::string::npos) {
+      if (c.closing && start < c.in.size()) {  // a last line without '\n'
+        const std::string last = c.in.substr(start);
+        start = c.in.size();
+        handle_line(c, last);
+      }
+      break;
+    }
+    const std::string line = c.in.substr(start, nl - start);
+    start = nl + 1;
+    handle_line(c, line);
   }
+  c.in.erase(0, std::min(start, c.in.size()));
 }
 
 void Server::write_client(Client& c) {
@@ -278,7 +449,7 @@ void Server::write_client(Client& c) {
     }
     c.out.erase(0, static_cast<std::size_t>(n));
   }
-  if (c.closing && c.out.empty()) c.fd.reset();
+  if (c.closing && c.out.empty() && !c.awaiting && c.in.empty()) c.fd.reset();
 }
 
 void Server::run() {
@@ -286,10 +457,23 @@ void Server::run() {
   for (;;) {
     {
       std::deque<std::string> events;
+      std::deque<Mailbox::Directed> directed;
       {
-        std::lock_guard lock(events_mutex_);
-        if (stop_requested_) return;
-        events.swap(events_);
+        std::lock_guard lock(mailbox_->mutex);
+        if (mailbox_->stop_requested) return;
+        events.swap(mailbox_->events);
+        directed.swap(mailbox_->directed);
+      }
+      for (auto& d : directed) {
+        auto it = std::find_if(clients_.begin(), clients_.end(),
+                               [&](const auto& c) { return c->id == d.client; });
+        if (it == clients_.end() || !(*it)->fd) continue;  // gone: nobody to tell
+        Client& c = **it;
+        queue(c, d.line);
+        if (d.final && c.fd) {
+          c.awaiting = false;
+          process_input(c);  // requests that arrived meanwhile, in order
+        }
       }
       for (const auto& e : events) {
         for (auto& c : clients_) {
@@ -304,9 +488,14 @@ void Server::run() {
 
     fds.clear();
     fds.push_back({listen_fd_.get(), POLLIN, 0});
-    fds.push_back({wake_fd_.get(), POLLIN, 0});
+    fds.push_back({mailbox_->wake_fd.get(), POLLIN, 0});
+    fds.push_back({watch_fd_ ? watch_fd_.get() : -1, POLLIN, 0});
+    constexpr std::size_t kFirstClient = 3;
     for (auto& c : clients_) {
-      fds.push_back({c->fd.get(), static_cast<short>((c->closing ? 0 : POLLIN) | (c->out.empty() ? 0 : POLLOUT)), 0});
+      const bool want_input = !c->closing && !c->awaiting;
+      fds.push_back({c->fd.get(),
+                     static_cast<short>((want_input ? POLLIN : 0) | (c->out.empty() ? 0 : POLLOUT)),
+                     0});
     }
     if (::poll(fds.data(), fds.size(), -1) < 0) {
       if (errno == EINTR) continue;
@@ -315,13 +504,18 @@ void Server::run() {
     }
     if (fds[1].revents & POLLIN) {
       std::uint64_t v;
-      [[maybe_unused]] ssize_t n = ::read(wake_fd_.get(), &v, sizeof(v));
+      [[maybe_unused]] ssize_t n = ::read(mailbox_->wake_fd.get(), &v, sizeof(v));
     }
+    if (fds[2].revents & POLLIN) on_socket_dir_event();
     // Clients first (indices match clients_), then new connections.
     for (std::size_t i = 0; i < clients_.size(); ++i) {
       Client& c = *clients_[i];
-      const short re = fds[i + 2].revents;
+      const short re = fds[i + kFirstClient].revents;
       if (!c.fd) continue;
+      if (c.awaiting && (re & (POLLHUP | POLLERR))) {
+        c.fd.reset();  // gone for good: its reply has nowhere to go
+        continue;
+      }
       if (re & (POLLIN | POLLHUP | POLLERR)) read_client(c);
       if (c.fd && (re & POLLOUT)) write_client(c);
     }

@@ -8,7 +8,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <condition_variable>
 #include <cstring>
+#include <mutex>
 #include <fstream>
 #include <thread>
 
@@ -177,6 +179,157 @@ TEST(ServerStale, ARegularFileInTheWayIsNotDeleted) {
   auto s = Server::create(path, [](const Request&) { return nlohmann::json{}; }, "test");
   ASSERT_FALSE(s.ok());
   EXPECT_TRUE(std::filesystem::exists(path));
+}
+
+/// A server whose `avatar.import` answers later, through a Responder handed to the test.
+class DeferredServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    path_ = test::temp_dir("ipc-deferred") / "control.sock";
+    auto s = Server::create(
+        path_,
+        [this](const Request& r, const Responder& later) -> std::optional<Result<nlohmann::json>> {
+          if (r.cmd == "ping") return nlohmann::json{{"pong", true}};
+          if (r.cmd != "avatar.import") return nlohmann::json::object();
+          std::lock_guard lock(mutex_);
+          if (r.args[0] != "drop") kept_.push_back(later);
+          cv_.notify_all();
+          return std::nullopt;
+        },
+        "test");
+    ASSERT_TRUE(s.ok()) << s.error().message;
+    server_ = std::move(*s);
+    thread_ = std::thread([this] { server_->run(); });
+  }
+  void TearDown() override {
+    server_->stop();
+    thread_.join();
+  }
+  /// The Responder of the \p n-th deferred request (waits for it to arrive).
+  Responder kept(std::size_t n) {
+    std::unique_lock lock(mutex_);
+    EXPECT_TRUE(cv_.wait_for(lock, 10s, [&] { return kept_.size() > n; }));
+    return kept_.at(n);
+  }
+  Client connect() {
+    auto c = Client::connect(path_);
+    EXPECT_TRUE(c.ok()) << (c.ok() ? "" : c.error().message);
+    return std::move(*c);
+  }
+  std::filesystem::path path_;
+  std::unique_ptr<Server> server_;
+  std::thread thread_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::vector<Responder> kept_;
+};
+
+TEST_F(DeferredServerTest, ASlowRequestHoldsOnlyItsOwnConnection) {
+  auto slow = connect();
+  // Two requests at once: the second must wait for the first one's reply.
+  ASSERT_TRUE(slow.send_raw("{\"id\":7,\"cmd\":\"avatar.import\",\"args\":[\"big.png\"]}\n"
+                            "{\"id\":8,\"cmd\":\"ping\"}\n").ok());
+  Responder later = kept(0);
+  auto other = connect();
+  auto pong = other.call("ping", {}, 5s);
+  ASSERT_TRUE(pong.ok()) << "another client waits for a slow request: " << pong.error().message;
+  EXPECT_TRUE(pong->ok);
+
+  later.progress({{"stage", "annotating"}});
+  auto progress = slow.read_json(5s);
+  ASSERT_TRUE(progress.ok()) << progress.error().message;
+  EXPECT_EQ((*progress)["event"], "progress");
+  EXPECT_EQ((*progress)["data"]["id"], 7);
+  EXPECT_EQ((*progress)["data"]["cmd"], "avatar.import");
+  EXPECT_EQ((*progress)["data"]["stage"], "annotating");
+
+  later.reply(nlohmann::json{{"imported", "big"}});
+  later.reply(make_error(Errc::kIo, "a second answer is ignored"));
+  auto first = slow.read_json(5s);
+  ASSERT_TRUE(first.ok());
+  EXPECT_EQ((*first)["id"], 7) << "replies on one connection come in request order";
+  EXPECT_EQ((*first)["result"]["imported"], "big");
+  auto second = slow.read_json(5s);
+  ASSERT_TRUE(second.ok());
+  EXPECT_EQ((*second)["id"], 8);
+  EXPECT_EQ((*second)["result"]["pong"], true);
+}
+
+TEST_F(DeferredServerTest, ClientCallSeesProgressAndTheReply) {
+  std::vector<std::string> stages;
+  std::thread answer([&] {
+    Responder later = kept(0);
+    later.progress({{"stage", "reading"}});
+    later.progress({{"stage", "annotating"}});
+    later.reply(make_error(Errc::kNotFound, "big.png: no such file"));
+  });
+  auto c = connect();
+  auto reply = c.call("avatar.import", {"big.png"}, 10s,
+                      [&](const nlohmann::json& d) { stages.push_back(d.value("stage", "")); });
+  answer.join();
+  ASSERT_TRUE(reply.ok()) << reply.error().message;
+  EXPECT_FALSE(reply->ok);
+  EXPECT_EQ(reply->error_code, "not-found");
+  EXPECT_EQ(stages, (std::vector<std::string>{"reading", "annotating"}));
+  EXPECT_FALSE(c.next_event(0ms).ok()) << "progress is not kept as a subscription event";
+}
+
+TEST_F(DeferredServerTest, ARequestDroppedUnansweredGetsAnError) {
+  auto c = connect();
+  auto reply = c.call("avatar.import", {"drop"}, 5s);
+  ASSERT_TRUE(reply.ok()) << reply.error().message;
+  EXPECT_FALSE(reply->ok);
+  EXPECT_EQ(reply->error_code, "failed");
+  EXPECT_TRUE(c.call("ping", {}, 5s)->ok) << "the connection goes on";
+}
+
+TEST_F(DeferredServerTest, AReplyToAClientThatLeftIsDropped) {
+  {
+    auto c = connect();
+    ASSERT_TRUE(c.send_raw("{\"id\":1,\"cmd\":\"avatar.import\",\"args\":[\"x\"]}\n").ok());
+    kept(0);
+  }  // disconnects while its request is pending
+  kept(0).progress({{"stage", "late"}});
+  kept(0).reply(nlohmann::json{{"imported", "x"}});
+  auto other = connect();
+  EXPECT_TRUE(other.call("ping", {}, 5s)->ok);
+}
+
+TEST(ServerSocketFile, AReplacedSocketIsDetectedAndNotRemovedAtExit) {
+  const auto path = test::temp_dir("replaced") / "control.sock";
+  auto s = Server::create(path, [](const Request&) { return nlohmann::json{}; }, "test");
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  EXPECT_TRUE((*s)->check_socket_file().ok());
+  // Someone else (a second daemon started by hand, a test) takes the path over.
+  ASSERT_EQ(::unlink(path.c_str()), 0);
+  auto gone = (*s)->check_socket_file();
+  ASSERT_FALSE(gone.ok());
+  EXPECT_EQ(gone.error().code, Errc::kNotFound);
+  EXPECT_NE(gone.error().message.find(path.string()), std::string::npos) << gone.error().message;
+  io::UniqueFd theirs(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strcpy(addr.sun_path, path.c_str());
+  ASSERT_EQ(::bind(theirs.get(), reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+  ASSERT_EQ(::listen(theirs.get(), 4), 0);
+  auto replaced = (*s)->check_socket_file();
+  ASSERT_FALSE(replaced.ok());
+  EXPECT_EQ(replaced.error().code, Errc::kBusy);
+  EXPECT_NE(replaced.error().message.find("replaced by another socket"), std::string::npos)
+      << replaced.error().message;
+  s->reset();
+  struct stat st {};
+  ASSERT_EQ(::lstat(path.c_str(), &st), 0) << "the server removed a socket that is not its own";
+  io::UniqueFd probe(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  EXPECT_EQ(::connect(probe.get(), reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+}
+
+TEST(ServerSocketFile, ItsOwnSocketIsRemovedAtExit) {
+  const auto path = test::temp_dir("own") / "control.sock";
+  auto s = Server::create(path, [](const Request&) { return nlohmann::json{}; }, "test");
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  s->reset();
+  EXPECT_FALSE(std::filesystem::exists(path));
 }
 
 /// A listening socket bound the way systemd binds a socket unit's ListenStream=.
