@@ -1,14 +1,18 @@
 #include "control.hpp"
 
 #include <algorithm>
+#include <condition_variable>
+#include <deque>
 #include <filesystem>
+#include <mutex>
+#include <thread>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include "avatar/avatar.hpp"
 #include "avatar/import.hpp"
 #include "avatar/package.hpp"
-#include "track/aligner.hpp"
 
 namespace guise::daemon {
 
@@ -52,13 +56,99 @@ std::vector<std::string> user_avatars(const fs::path& dir) {
   return names;
 }
 
+/// One thread that runs posted jobs in order. The destructor lets the running job finish
+/// and drops the queued ones (their Responders then answer `failed`).
+class Worker {
+ public:
+  explicit Worker(const char* name) : name_(name), thread_([this] { run(); }) {}
+  ~Worker() {
+    std::unique_lock lock(mutex_);
+    stop_ = true;
+    jobs_.clear();
+    if (running_) spdlog::info("control: waiting for the running {} to finish", name_);
+    cv_.notify_all();
+    lock.unlock();
+    thread_.join();
+  }
+  Worker(const Worker&) = delete;
+  Worker& operator=(const Worker&) = delete;
+
+  /// \brief Queues \p job unless \p max_waiting jobs already wait or run; false then.
+  bool post(std::function<void()> job, std::size_t max_waiting) {
+    std::lock_guard lock(mutex_);
+    if (stop_ || jobs_.size() + (running_ ? 1 : 0) >= max_waiting) return false;
+    jobs_.push_back(std::move(job));
+    cv_.notify_all();
+    return true;
+  }
+
+ private:
+  void run() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      cv_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+      if (stop_) return;
+      std::function<void()> job = std::move(jobs_.front());
+      jobs_.pop_front();
+      running_ = true;
+      lock.unlock();
+      job();
+      job = nullptr;  // its Responder answers (if it did not) before the next job starts
+      lock.lock();
+      running_ = false;
+    }
+  }
+
+  const char* name_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<std::function<void()>> jobs_;
+  bool running_ = false;
+  bool stop_ = false;
+  std::thread thread_;  // last: starts after the members it uses exist
+};
+
+/// What the handler's copies share. Slow commands run on the two workers, never on the
+/// control socket's thread, which must keep answering every client (`status` at once).
+struct ControlState {
+  ControlState(Engine& e, fs::path dir, std::function<Result<std::string>()> r)
+      : engine(e), avatar_dir(std::move(dir)), reload(std::move(r)) {}
+  Engine& engine;
+  fs::path avatar_dir;
+  std::function<Result<std::string>()> reload;
+  // Destroyed first (declared last): their jobs use the members above.
+  Worker commands{"command"};    ///< avatar.use, set, preview, reload: in arrival order
+  Worker imports{"avatar import"};  ///< one import at a time (a photo can take seconds)
+};
+
+constexpr std::size_t kMaxWaitingCommands = 16;
+
+/// Runs \p fn on \p worker and answers through \p later; kBusy when the worker is full.
+std::optional<Result<nlohmann::json>> later_on(Worker& worker, std::size_t max_waiting,
+                                               const ipc::Responder& later,
+                                               std::function<Result<nlohmann::json>()> fn,
+                                               const char* busy_message) {
+  if (!worker.post([later, fn = std::move(fn)] { later.reply(fn()); }, max_waiting)) {
+    return Result<nlohmann::json>(make_error(Errc::kBusy, busy_message));
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
-ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
-                                  std::function<Result<std::string>()> reload) {
-  return [&engine, avatar_dir = std::move(avatar_dir), reload = std::move(reload)](
-             const ipc::Request& r) -> Result<nlohmann::json> {
+ipc::AsyncHandler make_control_handler(Engine& engine, fs::path avatar_dir,
+                                       std::function<Result<std::string>()> reload) {
+  auto state = std::make_shared<ControlState>(engine, std::move(avatar_dir), std::move(reload));
+  return [state](const ipc::Request& r,
+                 const ipc::Responder& later) -> std::optional<Result<nlohmann::json>> {
+    Engine& engine = state->engine;
+    const fs::path& avatar_dir = state->avatar_dir;
+    ControlState* s = state.get();  // jobs must not own the state: it joins their thread
     const auto& a = r.args;
+    const auto slow = [&](std::function<Result<nlohmann::json>()> fn) {
+      return later_on(s->commands, kMaxWaitingCommands, later, std::move(fn),
+                      "too many commands waiting (avatar use, set, preview, reload); try again");
+    };
     if (r.cmd == "ping") return nlohmann::json{{"pong", true}};
     if (r.cmd == "status") return engine.status_json();
     if (r.cmd == "pause" || r.cmd == "resume") {
@@ -73,8 +163,10 @@ ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
     }
     if (r.cmd == "avatar.use") {
       if (!is_safe_avatar_name(a[0])) return unsafe_name(a[0]);
-      if (auto u = engine.use_avatar(a[0]); !u) return u.error();
-      return nlohmann::json{{"avatar", a[0]}};
+      return slow([s, name = a[0]]() -> Result<nlohmann::json> {
+        if (auto u = s->engine.use_avatar(name); !u) return u.error();  // loads a package
+        return nlohmann::json{{"avatar", name}};
+      });
     }
     if (r.cmd == "avatar.remove") {
       if (!is_safe_avatar_name(a[0])) return unsafe_name(a[0]);
@@ -97,8 +189,10 @@ ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
       return nlohmann::json{{"removed", a[0]}};
     }
     if (r.cmd == "avatar.import") {
-      // Runs on the control thread: the frame path is not disturbed while the photo is
-      // annotated (seconds for a large photo), and a failure changes nothing on disk.
+      // Annotating a photo takes seconds (a huge one, tens): it runs on its own thread with
+      // the engine's aligner (loaded once at start), and the client hears its progress.
+      // What is wrong with the request itself is answered at once. A failure changes
+      // nothing on disk; a client that leaves does not cancel it.
       const fs::path image(a[0]);
       avatar::ImportOptions opts;
       opts.name = a.size() > 1 ? a[1] : image.stem().string();
@@ -107,13 +201,29 @@ ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
         return make_error(Errc::kInvalidArgument,
                           fmt::format("'{}' is a built-in avatar's name; choose another with --name", opts.name));
       }
-      auto aligner = track::Aligner::load();
-      if (!aligner) return aligner.error();
-      auto imported = avatar::import_avatar(image, opts, **aligner);
-      if (!imported) return imported.error();
-      auto saved = avatar::save_package(*imported, avatar_dir, opts.name);
-      if (!saved) return saved.error();
-      return nlohmann::json{{"imported", opts.name}, {"package", saved->string()}};
+      std::error_code ec;
+      if (!fs::exists(image, ec)) {
+        return make_error(Errc::kNotFound,
+                          fmt::format("{}: no such file{}; give the path of a PNG, JPEG or PPM "
+                                      "photo", image.string(),
+                                      image.is_relative() ? " (a relative path is taken from "
+                                                            "guised's folder)" : ""));
+      }
+      auto job = [s, image, opts, later]() -> Result<nlohmann::json> {
+        later.progress({{"stage", "annotating"},
+                        {"message", fmt::format("finding and annotating the face in {}", image.string())}});
+        auto imported = avatar::import_avatar(image, opts, s->engine.aligner());
+        if (!imported) return imported.error();
+        later.progress({{"stage", "saving"},
+                        {"message", fmt::format("saving the avatar '{}' in {}", opts.name,
+                                                s->avatar_dir.string())}});
+        auto saved = avatar::save_package(*imported, s->avatar_dir, opts.name);
+        if (!saved) return saved.error();
+        return nlohmann::json{{"imported", opts.name}, {"package", saved->string()}};
+      };
+      return later_on(s->imports, 1, later, std::move(job),
+                      "another avatar import is running; guised imports one photo at a time: "
+                      "try again when it has finished");
     }
     if (r.cmd == "calibrate") {
       if (!a.empty() && a[0] == "--expressions") {
@@ -132,21 +242,27 @@ ipc::Handler make_control_handler(Engine& engine, fs::path avatar_dir,
       if (!v) return v.error();
       return nlohmann::json{{"key", a[0]}, {"value", *v}};
     }
-    if (r.cmd == "set") {
-      if (auto s = engine.set_setting(a[0], a[1]); !s) return s.error();
-      return nlohmann::json{{"key", a[0]}, {"value", a[1]}};
+    if (r.cmd == "set") {  // `set background` decodes an image
+      return slow([s, key = a[0], value = a[1]]() -> Result<nlohmann::json> {
+        if (auto set = s->engine.set_setting(key, value); !set) return set.error();
+        return nlohmann::json{{"key", key}, {"value", value}};
+      });
     }
     if (r.cmd == "preview") {
       if (a[0] != "on" && a[0] != "off") {
         return make_error(Errc::kInvalidArgument, "preview takes on or off");
       }
-      if (auto p = engine.set_preview(a[0] == "on"); !p) return p.error();
-      return nlohmann::json{{"preview", a[0]}};
+      return slow([s, state = a[0]]() -> Result<nlohmann::json> {  // opens a window
+        if (auto p = s->engine.set_preview(state == "on"); !p) return p.error();
+        return nlohmann::json{{"preview", state}};
+      });
     }
-    if (r.cmd == "reload") {
-      auto from = reload();
-      if (!from) return from.error();
-      return nlohmann::json{{"config", *from}};
+    if (r.cmd == "reload") {  // may load an avatar and decode a background image
+      return slow([s]() -> Result<nlohmann::json> {
+        auto from = s->reload();
+        if (!from) return from.error();
+        return nlohmann::json{{"config", *from}};
+      });
     }
     return make_error(Errc::kInternal, fmt::format("command {} has no handler", r.cmd));
   };

@@ -10,8 +10,14 @@ namespace guise::daemon {
 
 /// \brief Maps protocol commands (lib/ipc/protocol.cpp's table) onto the engine.
 /// \p reload re-reads the config file and applies it; it returns the file used.
-ipc::Handler make_control_handler(Engine& engine, std::filesystem::path avatar_dir,
-                                  std::function<Result<std::string>()> reload);
+///
+/// Quick commands are answered on the server's thread. Slow ones are answered later, so
+/// that thread keeps serving every client: `avatar.import` on a thread of its own (one
+/// import at a time, progress events to the client); `avatar.use`, `set`, `preview` and
+/// `reload` in arrival order on another. Destroying the last copy of the handler waits for
+/// the running jobs: destroy it before \p engine.
+ipc::AsyncHandler make_control_handler(Engine& engine, std::filesystem::path avatar_dir,
+                                       std::function<Result<std::string>()> reload);
 
 /// \brief True for an avatar name that stays inside the avatar folder: letters, digits,
 /// '.', '_' and '-', not starting with '.'; so "../../etc/passwd" is refused.

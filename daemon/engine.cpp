@@ -96,9 +96,9 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
     spdlog::info("sink: {} ({}x{} {} at {} fps)", (*sink)->description(), settings.output.width,
                  settings.output.height, to_string(settings.output.pixel_format),
                  settings.output.fps);
-    e->sinks_.push_back(std::move(*sink));
+    e->sinks_.push_back({std::move(*sink)});
   }
-  e->sink_failed_.assign(e->sinks_.size(), false);
+  e->live_ = std::make_shared<const config::Config>(c);
   return e;
 }
 
@@ -234,10 +234,19 @@ void Engine::process_loop() {
         next.swap(pending_avatar_);
       }
       if (next) {
-        pipeline_->use_avatar(std::move(*next));
-        switch_sequence_.store(pipeline_->next_sequence());
-        spdlog::info("avatar: now {}", pipeline_->avatar_name());
-        if (auto f = pipeline_->rerender()) output_slot_.put(std::move(*f));
+        const std::string wanted = next->name;
+        if (auto used = pipeline_->use_avatar(std::move(*next)); !used) {
+          // The pipeline kept the avatar it had: say so, and show its name again.
+          spdlog::error("avatar: cannot switch to {}: {}; keeping {}", wanted,
+                        used.error().message, pipeline_->avatar_name());
+          switch_requested_ns_.store(0);
+          std::lock_guard lock(pending_mutex_);
+          if (!pending_avatar_) avatar_name_ = pipeline_->avatar_name();
+        } else {
+          switch_sequence_.store(pipeline_->next_sequence());
+          spdlog::info("avatar: now {}", pipeline_->avatar_name());
+          if (auto f = pipeline_->rerender()) output_slot_.put(std::move(*f));
+        }
       }
     }
     if (recalibrate_.exchange(false)) {
@@ -245,11 +254,8 @@ void Engine::process_loop() {
       spdlog::info("calibrate: capturing the neutral face from the next calm frames");
     }
     if (settings_dirty_.exchange(false)) {
-      config::Config c;
-      {
-        std::lock_guard lock(pending_mutex_);
-        c = options_.config;
-      }
+      const std::shared_ptr<const config::Config> live = live_config();
+      const config::Config& c = *live;
       (void)pipeline_->set_mouth(c.render.mouth);
       std::optional<render::Background> background;
       {
@@ -352,15 +358,23 @@ void Engine::output_loop() {
       const TimestampNs requested = switch_requested_ns_.load();
       const bool switch_done = requested != 0 && switch_sequence_.load() != 0 &&
                                frame->sequence() >= switch_sequence_.load();
-      std::lock_guard sinks_lock(sinks_mutex_);
-      for (std::size_t i = 0; i < sinks_.size(); ++i) {
-        if (auto r = sinks_[i]->write(*frame); !r) {
-          counters_.sink_errors.fetch_add(1);
-          if (!sink_failed_[i]) spdlog::error("{}", r.error().message);
-          sink_failed_[i] = true;
-        } else if (sink_failed_[i]) {
-          spdlog::info("{}: writing again", sinks_[i]->description());
-          sink_failed_[i] = false;
+      {
+        std::lock_guard sinks_lock(sinks_mutex_);
+        for (SinkSlot& s : sinks_) {
+          if (s.ended) continue;
+          if (auto r = s.sink->write(*frame); !r) {
+            if (r.error().code == Errc::kEndOfStream) {  // the preview window was closed
+              spdlog::info("{}; the other sinks go on", r.error().message);
+              s.ended = true;
+              continue;
+            }
+            counters_.sink_errors.fetch_add(1);
+            if (!s.failed) spdlog::error("{}", r.error().message);
+            s.failed = true;
+          } else if (s.failed) {
+            spdlog::info("{}: writing again", s.sink->description());
+            s.failed = false;
+          }
         }
       }
       const TimestampNs now = monotonic_now_ns();
@@ -401,64 +415,124 @@ void Engine::output_loop() {
   camera_slot_.wake();
 }
 
-void Engine::apply_config(const config::Config& config) {
-  std::string current;
-  {
-    std::lock_guard lock(pending_mutex_);
-    current = options_.config.avatar.name;
-  }
-  if (config.avatar.name != current) {
-    if (auto r = use_avatar(config.avatar.name); !r) {
-      spdlog::error("reload: {}; keeping {}", r.error().message, current);
+std::shared_ptr<const config::Config> Engine::live_config() const {
+  std::lock_guard lock(pending_mutex_);
+  return live_;
+}
+
+const track::Aligner& Engine::aligner() const { return pipeline_->aligner(); }
+
+namespace {
+/// The keys that take effect only at a restart and differ between \p a and \p b.
+std::vector<std::string> changed_restart_keys(const config::Config& a, const config::Config& b) {
+  std::vector<std::string> keys;
+  const auto note = [&](const char* key, bool changed) {
+    if (changed) keys.emplace_back(key);
+  };
+  note("camera.source", a.camera.source != b.camera.source);
+  note("camera.width", a.camera.width != b.camera.width);
+  note("camera.height", a.camera.height != b.camera.height);
+  note("camera.fps", a.camera.fps != b.camera.fps);
+  note("camera.format", a.camera.format != b.camera.format);
+  note("camera.stall_timeout", a.camera.stall_timeout != b.camera.stall_timeout);
+  note("camera.reopen_interval", a.camera.reopen_interval != b.camera.reopen_interval);
+  note("output.sinks", a.output.sinks != b.output.sinks);
+  note("output.width", a.output.width != b.output.width);
+  note("output.height", a.output.height != b.output.height);
+  note("output.fps", a.output.fps != b.output.fps);
+  note("output.format", a.output.format != b.output.format);
+  note("avatar.directory", a.avatar.directory != b.avatar.directory);
+  note("render.backend", a.render.backend != b.render.backend);
+  note("render.framing", a.render.framing != b.render.framing);
+  note("daemon.socket", a.daemon.socket != b.daemon.socket);
+  return keys;
+}
+}  // namespace
+
+void Engine::apply_reload(const config::Config& before, const config::Config& after) {
+  // Only what the file changed: the rest keeps what the user chose while running.
+  if (after.avatar.name != before.avatar.name) {
+    if (auto r = use_avatar(after.avatar.name); !r) {
+      spdlog::error("reload: avatar.name: {}; keeping {}", r.error().message,
+                    live_config()->avatar.name);
     }
   }
-  spdlog::set_level(spdlog::level::from_str(config.daemon.log_level));
   std::optional<render::Background> background;
-  if (config.render.background != options_.config.render.background) {
-    auto b = render::parse_background(config.render.background);
+  if (after.render.background != before.render.background) {
+    auto b = render::parse_background(after.render.background);  // decoded off the frame path
     if (b) {
       background = std::move(*b);
     } else {
       spdlog::error("reload: render.background: {}; keeping {}", b.error().message,
-                    options_.config.render.background);
+                    live_config()->render.background);
     }
   }
-  std::lock_guard lock(pending_mutex_);
-  if (background) {
-    options_.config.render.background = config.render.background;
-    pending_background_ = std::move(background);
+  if (after.daemon.log_level != before.daemon.log_level) {
+    spdlog::set_level(spdlog::level::from_str(after.daemon.log_level));
   }
-  const auto& o = options_.config;
-  if (config.output.width != o.output.width || config.output.height != o.output.height ||
-      config.output.fps != o.output.fps || config.output.format != o.output.format ||
-      config.camera.source != o.camera.source || config.output.sinks != o.output.sinks) {
-    spdlog::warn("reload: camera and output settings take effect at the next restart");
+  {
+    std::lock_guard lock(pending_mutex_);
+    auto next = std::make_shared<config::Config>(*live_);
+    if (background) {
+      next->render.background = after.render.background;
+      pending_background_ = std::move(background);
+    }
+    if (after.daemon.log_level != before.daemon.log_level) {
+      next->daemon.log_level = after.daemon.log_level;
+    }
+    if (after.tracking.smoothing != before.tracking.smoothing) {
+      next->tracking.smoothing = after.tracking.smoothing;
+    }
+    if (after.tracking.smoothing_beta != before.tracking.smoothing_beta) {
+      next->tracking.smoothing_beta = after.tracking.smoothing_beta;
+    }
+    if (after.transfer.alpha != before.transfer.alpha) next->transfer.alpha = after.transfer.alpha;
+    if (after.transfer.pose_damping != before.transfer.pose_damping) {
+      next->transfer.pose_damping = after.transfer.pose_damping;
+    }
+    if (after.render.mouth != before.render.mouth) next->render.mouth = after.render.mouth;
+    if (after.render.texture_weight != before.render.texture_weight) {
+      next->render.texture_weight = after.render.texture_weight;
+    }
+    live_ = std::move(next);
   }
-  options_.config.daemon.log_level = config.daemon.log_level;
-  options_.config.tracking = config.tracking;
-  options_.config.transfer = config.transfer;
-  options_.config.render.mouth = config.render.mouth;
-  options_.config.render.texture_weight = config.render.texture_weight;
   settings_dirty_.store(true);  // the processing thread applies them between two frames
+  if (const auto keys = changed_restart_keys(before, after); !keys.empty()) {
+    spdlog::warn("reload: {} changed; {} effect at the next restart", fmt::join(keys, ", "),
+                 keys.size() == 1 ? "it takes" : "they take");
+  }
 }
 
 Result<void> Engine::set_preview(bool on) {
-  std::lock_guard lock(sinks_mutex_);
-  auto it = std::find_if(sinks_.begin(), sinks_.end(),
-                         [](const auto& s) { return s->description().rfind("preview", 0) == 0; });
-  if (!on) {
-    if (it == sinks_.end()) return {};
-    sink_failed_.erase(sink_failed_.begin() + (it - sinks_.begin()));
-    sinks_.erase(it);
-    spdlog::info("preview: closed");
-    return {};
+  std::lock_guard serial(preview_mutex_);
+  const auto is_preview = [](const SinkSlot& s) {
+    return s.sink->description().rfind("preview", 0) == 0;
+  };
+  // The sinks' lock is held only to take a sink out or put one in: opening a window (slow,
+  // or stuck on an X server that does not answer) and closing one happen outside it, so
+  // the output thread never waits for them.
+  std::unique_ptr<io::Sink> old;
+  {
+    std::lock_guard lock(sinks_mutex_);
+    auto it = std::find_if(sinks_.begin(), sinks_.end(), is_preview);
+    if (it != sinks_.end()) {
+      if (on && !it->ended) return {};  // already open
+      old = std::move(it->sink);        // off, or a window the user closed: reopened below
+      sinks_.erase(it);
+    }
   }
-  if (it != sinks_.end()) return {};
+  if (old) {
+    old.reset();
+    if (!on) spdlog::info("preview: closed");
+  }
+  if (!on) return {};
   const auto& o = options_.config.output;
   auto sink = io::open_sink("preview", {o.width, o.height, o.fps, o.format});
   if (!sink) return sink.error();
-  sinks_.push_back(std::move(*sink));
-  sink_failed_.push_back(false);
+  {
+    std::lock_guard lock(sinks_mutex_);
+    sinks_.push_back({std::move(*sink)});
+  }
   spdlog::info("preview: open");
   return {};
 }
@@ -469,11 +543,15 @@ Result<void> Engine::use_avatar(const std::string& ref) {
   {
     std::lock_guard lock(pending_mutex_);
     avatar_name_ = loaded->name;
-    options_.config.avatar.name = ref;
+    auto next = std::make_shared<config::Config>(*live_);
+    next->avatar.name = ref;
+    live_ = std::move(next);
+    // Reset before the processing thread can take the avatar and set switch_sequence_:
+    // after it, the switch would never be reported.
+    switch_sequence_.store(0);
+    switch_requested_ns_.store(monotonic_now_ns());
     pending_avatar_ = std::move(*loaded);
   }
-  switch_sequence_.store(0);
-  switch_requested_ns_.store(monotonic_now_ns());
   camera_slot_.wake();  // the processing thread switches now, not at its next timeout
   return {};
 }
@@ -534,8 +612,7 @@ Result<std::string> Engine::get_setting(const std::string& key) const {
     return make_error(Errc::kNotFound, fmt::format("no live setting '{}'; live settings: {}", key,
                                                    fmt::join(live_setting_keys(), ", ")));
   }
-  std::lock_guard lock(pending_mutex_);
-  return k->get(options_.config);
+  return k->get(*live_config());
 }
 
 Result<void> Engine::set_setting(const std::string& key, const std::string& value) {
@@ -551,15 +628,15 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
     if (auto v = config::set_value(probe, key, value); !v) return v.error();
   }
   std::optional<render::Background> background;
-  if (key == "background") {  // decode an image here, on the control thread, not per frame
+  if (key == "background") {  // decode an image here, on the caller's thread, not per frame
     auto b = render::parse_background(value);
     if (!b) return b.error();
     background = std::move(*b);
   }
   std::lock_guard lock(pending_mutex_);
-  config::Config candidate = options_.config;
-  if (auto v = config::set_value(candidate, key, value); !v) return v.error();
-  options_.config = std::move(candidate);
+  auto candidate = std::make_shared<config::Config>(*live_);
+  if (auto v = config::set_value(*candidate, key, value); !v) return v.error();
+  live_ = std::move(candidate);  // readers keep the snapshot they hold
   if (background) pending_background_ = std::move(background);
   if (key == "log_level") spdlog::set_level(spdlog::level::from_str(value));
   settings_dirty_.store(true);

@@ -18,6 +18,7 @@
 #include "io/source.hpp"
 #include "latest.hpp"
 #include "pipeline/pipeline.hpp"
+#include "track/aligner.hpp"
 
 namespace guise::daemon {
 
@@ -45,6 +46,9 @@ struct Counters {
 class Engine {
  public:
   struct Options {
+    /// The config the engine starts with. Never changed afterwards, so every thread may
+    /// read it: restart-only settings (camera, output) come from here; live settings from
+    /// live_config().
     config::Config config;
     std::string source;              ///< resolved source spec
     std::vector<std::string> sinks;  ///< resolved sink specs
@@ -66,8 +70,14 @@ class Engine {
   /// \brief True once the first frame has been written to every sink.
   bool ready() const { return ready_.load(); }
 
-  /// \brief Applies a reloaded config: what can change live changes; the rest is logged.
-  void apply_config(const config::Config& config);
+  /// \brief Applies a reloaded config file: each live key whose value differs between
+  /// \p before (the file as loaded last time) and \p after changes; a key the file did not
+  /// change keeps its live value (what `set`, `avatar use` or a command-line option chose).
+  /// Restart-only keys that changed are named in one warning. Any thread.
+  void apply_reload(const config::Config& before, const config::Config& after);
+  /// \brief The live settings now: an immutable snapshot, replaced (never edited) by
+  /// set_setting(), use_avatar() and apply_reload(). Any thread.
+  std::shared_ptr<const config::Config> live_config() const;
 
   /// \brief Receives events (camera-lost, avatar-changed, ...) from any engine thread.
   using EventFn = std::function<void(std::string_view event, const nlohmann::json& data)>;
@@ -84,8 +94,14 @@ class Engine {
   Result<void> set_setting(const std::string& key, const std::string& value);
   static const std::vector<std::string>& live_setting_keys();
   nlohmann::json status_json() const;
-  /// \brief Opens or closes the preview window sink (any thread).
+  /// \brief Opens or closes the preview window sink (any thread). The window is opened and
+  /// closed outside the sinks' lock: the output clock never waits for it. A window the user
+  /// closed is opened again by set_preview(true).
   Result<void> set_preview(bool on);
+  /// \brief The tracker's face aligner (loaded once at creation; fit() is reentrant), for
+  /// annotating an imported photo without loading the model again. Lives as long as the
+  /// engine.
+  const track::Aligner& aligner() const;
   /// \brief Captures the user's neutral face again from the next calm frames.
   void recalibrate() { recalibrate_.store(true); }
 
@@ -105,9 +121,16 @@ class Engine {
   Options options_;
   std::unique_ptr<pipeline::Pipeline> pipeline_;
   std::unique_ptr<io::Source> source_;
-  std::mutex sinks_mutex_;  ///< the output thread writes under it; set_preview() edits
-  std::vector<std::unique_ptr<io::Sink>> sinks_;
-  std::vector<bool> sink_failed_;
+  struct SinkSlot {
+    std::unique_ptr<io::Sink> sink;
+    bool failed = false;  ///< its last write failed (said once)
+    bool ended = false;   ///< it ended for good (the preview window was closed): not written
+  };
+  /// The output thread writes under it; set_preview() holds it only to add or take out a
+  /// sink it opened or closes outside it.
+  std::mutex sinks_mutex_;
+  std::vector<SinkSlot> sinks_;
+  std::mutex preview_mutex_;  ///< one set_preview() at a time
 
   // Declared after pipeline_ and source_: their frames point into those pools.
   LatestSlot<CameraFrame> camera_slot_;
@@ -126,7 +149,8 @@ class Engine {
     if (events_) events_(event, data);
   }
   EventFn events_;
-  mutable std::mutex pending_mutex_;      ///< guards pending_avatar_ and options_.config
+  mutable std::mutex pending_mutex_;      ///< guards pending_*, live_ and the names below
+  std::shared_ptr<const config::Config> live_;  ///< see live_config()
   std::optional<render::Background> pending_background_;  // set/reload -> processing thread
   std::optional<avatar::Avatar> pending_avatar_;
   std::atomic<bool> paused_{false};

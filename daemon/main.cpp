@@ -207,6 +207,7 @@ int main(int argc, char** argv) {
   auto loaded = config::load_config(explicit_config, &loaded_from);
   if (!loaded) return fail(loaded.error());
   config::Config cfg = std::move(*loaded);
+  config::Config file_cfg = cfg;  // as the file says: a reload compares the next file with it
   spdlog::info("config: {}", loaded_from.empty() ? "built-in defaults" : loaded_from.string());
 
   // Command-line overrides, validated like the file.
@@ -246,12 +247,13 @@ int main(int argc, char** argv) {
       socket ? std::filesystem::path(*socket)
              : cfg.daemon.socket.empty() ? guise::ipc::default_socket_path()
                                          : std::filesystem::path(cfg.daemon.socket);
-  guise::ipc::Handler handler;  // set once the engine exists
+  guise::ipc::AsyncHandler handler;  // set once the engine exists
   std::mutex handler_mutex;
-  auto serve = [&](const guise::ipc::Request& r) -> guise::Result<nlohmann::json> {
+  auto serve = [&](const guise::ipc::Request& r, const guise::ipc::Responder& later)
+      -> std::optional<guise::Result<nlohmann::json>> {
     std::lock_guard lock(handler_mutex);
-    if (!handler) return guise::make_error(Errc::kBusy, "guised is starting");
-    return handler(r);
+    if (!handler) return guise::Result<nlohmann::json>(guise::make_error(Errc::kBusy, "guised is starting"));
+    return handler(r, later);
   };
   // A socket systemd passed wins over --socket and [daemon] socket: the socket unit is what
   // clients were pointed at, and binding another path would leave them queued unanswered.
@@ -288,7 +290,10 @@ int main(int argc, char** argv) {
     std::filesystem::path from;
     auto reloaded = config::load_config(explicit_config, &from);
     if (!reloaded) return reloaded.error();
-    (*engine)->apply_config(*reloaded);
+    // What changed in the file changes; what the user set live (and the command line's
+    // overrides) stays for everything else.
+    (*engine)->apply_reload(file_cfg, *reloaded);
+    file_cfg = std::move(*reloaded);
     const std::string where = from.empty() ? "built-in defaults" : from.string();
     spdlog::info("reloaded {}", where);
     (*server)->post_event("config-reloaded", {{"config", where}});

@@ -98,6 +98,9 @@ class Pipeline {
   void acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t);
 
   const std::string& avatar_name() const { return avatar_->name; }
+  /// \brief The tracker's aligner, fixed at creation: fit() is const and reentrant, so
+  /// another thread may use it (the daemon annotates imported photos with it).
+  const track::Aligner& aligner() const { return tracker_.aligner(); }
   const Settings& settings() const { return settings_; }
   const track::FaceState& face() const { return face_; }
   /// \brief What the last rendered frame showed: the avatar's shape (output pixels), pupils,

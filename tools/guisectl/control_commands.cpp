@@ -1,5 +1,6 @@
 // guisectl's daemon commands: each sends one request over the control socket.
 // Exit codes: 0 ok, 1 the daemon answered with an error, 2 usage, 3 cannot connect.
+#include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -65,7 +66,14 @@ void print_human(const std::string& cmd, const nlohmann::json& r) {
   }
 }
 
-int run_request(const CommonArgs& c, const std::string& cmd, const std::vector<std::string>& args) {
+/// How long a request may go without an answer or a progress event.
+constexpr std::chrono::seconds kReplyTimeout{10};
+/// An import annotates a photo in one go: a huge one takes tens of seconds between two
+/// progress events.
+constexpr std::chrono::minutes kImportTimeout{10};
+
+int run_request(const CommonArgs& c, const std::string& cmd, const std::vector<std::string>& args,
+                std::chrono::milliseconds timeout = kReplyTimeout) {
   const auto path = socket_path(c);
   auto client = ipc::Client::connect(path);
   if (!client) {
@@ -75,7 +83,11 @@ int run_request(const CommonArgs& c, const std::string& cmd, const std::vector<s
                  client.error().message.c_str());
     return kExitCannotConnect;
   }
-  auto reply = client->call(cmd, args);
+  // Progress of a slow command goes to stderr, so --json output stays one reply.
+  auto reply = client->call(cmd, args, timeout, [](const nlohmann::json& p) {
+    const std::string message = p.value("message", p.value("stage", ""));
+    if (!message.empty()) std::fprintf(stderr, "guisectl: %s ...\n", message.c_str());
+  });
   if (!reply) {
     std::fprintf(stderr, "guisectl: %s\n", reply.error().message.c_str());
     return kExitCannotConnect;
@@ -165,7 +177,7 @@ void add_control(CLI::App& app, int& exit_code) {
     cmd->callback([=, &exit_code] {
       std::vector<std::string> args{std::filesystem::absolute(*path).string()};
       if (!name->empty()) args.push_back(*name);
-      exit_code = run_request(*common, "avatar.import", args);
+      exit_code = run_request(*common, "avatar.import", args, kImportTimeout);
     });
   }
   {
