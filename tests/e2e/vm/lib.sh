@@ -3,6 +3,9 @@
 # at 64x48 grey: ref.small (staged by the host) is the sample clip at that size, i.e.
 # what the camera shows. Per consumer NAME, results/NAME.times holds one line per frame
 # ("unix_time bytes"), NAME.small / NAME.crop the frames squeezed / centre-cropped.
+# Every wait here takes its bound from guest-test's waits, which are already scaled by
+# the guest's speed factor, and counts from the event it follows; one that runs out says
+# what it waited for and how long ("timed out: ...").
 
 passed=0
 failed=0
@@ -12,6 +15,7 @@ elapsed() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }'; }
 T0=$(now)
 section() { echo; echo "== $* (at $(elapsed "$T0") s)"; }
 note() { echo "   $*"; }
+timed_out() { note "timed out: waited $2 s for $1"; }  # EVENT SECONDS
 
 # check DESCRIPTION COMMAND...: one PASS:/FAIL: line; the command's output goes to checks.log
 check() {
@@ -39,11 +43,13 @@ max_of() { awk -v a="$1" -v b="$2" 'BEGIN { print (a + 0 > b + 0) ? a : b }'; }
 grep_fmt() {  # FILE W H FOURCC: v4l2-ctl's format listing shows that size and format
   grep -Eq "Width/Height *: $2/$3" "$1" && grep -Eq "Pixel Format *: '$4'" "$1"
 }
-wait_capture() { bin/vmtool caps "$1" "$2" >/dev/null; }  # DEV TIMEOUT_S
+wait_capture() {  # DEV TIMEOUT_S
+  bin/vmtool caps "$1" "$2" >/dev/null || { timed_out "$1 to offer Video Capture" "$2"; return 1; }
+}
 wait_log() {  # PATTERN FILE TIMEOUT_S: until a line of FILE matches PATTERN (grep -E)
   local end=$(($(date +%s) + $3))
   until grep -Eq "$1" "$2" 2>/dev/null; do
-    [ "$(date +%s)" -lt $end ] || return 1
+    [ "$(date +%s)" -lt $end ] || { timed_out "'$1' in $2" "$3"; return 1; }
     sleep 0.2
   done
 }
@@ -71,7 +77,7 @@ switch_camera() {  # W H RETRY_S: a new producer at another size. v4l2loopback k
   CAM_SWITCHED=0
   start_camera yuyv "$1" "$2" --retry "$3" --ready $ready
   # the retries start once the frames are loaded: seconds under TCG on a loaded host
-  local end=$(($(date +%s) + $3 + 60))
+  local end=$(($(date +%s) + $3 + SWITCH_LOAD_S))
   while [ "$(date +%s)" -lt $end ]; do
     if [ -f $ready ]; then
       CAM_SWITCHED=1
@@ -81,6 +87,12 @@ switch_camera() {  # W H RETRY_S: a new producer at another size. v4l2loopback k
     kill -0 "$CAM_PID" 2>/dev/null || break
     sleep 0.2
   done
+  if kill -0 "$CAM_PID" 2>/dev/null; then
+    timed_out "the producer to stream $1x$2 (--retry $3 s + $SWITCH_LOAD_S s to load its frames)" \
+      $(($3 + SWITCH_LOAD_S))
+  else
+    note "the camera producer exited after $(elapsed "$t0") s"
+  fi
   kill "$CAM_PID" 2>/dev/null
   wait "$CAM_PID" 2>/dev/null
   note "camera producer could not switch to $1x$2 ($(tail -1 "$R/camera.log"))"
@@ -116,18 +128,23 @@ start_daemon() {
   fi
   DAEMON_PID=$!
   DAEMON_READY=0
-  wait_capture $OUT 120 && DAEMON_READY=1
-  DAEMON_READY_S=$(elapsed "$t0")
+  wait_capture $OUT $DAEMON_READY_S && DAEMON_READY=1
+  DAEMON_UP_S=$(elapsed "$t0")
   DAEMON_READY_AT=$(now)
-  note "daemon run $DAEMON_RUNS (pid $DAEMON_PID): guise device ready=$DAEMON_READY after $DAEMON_READY_S s"
+  note "daemon run $DAEMON_RUNS (pid $DAEMON_PID): guise device ready=$DAEMON_READY after $DAEMON_UP_S s"
 }
 stop_daemon() {
   DAEMON_RC=none
   [ -n "$DAEMON_PID" ] || return 0
   kill -TERM "$DAEMON_PID" 2>/dev/null
   local i
-  for i in $(seq 50); do kill -0 "$DAEMON_PID" 2>/dev/null || break; sleep 0.2; done
-  kill -0 "$DAEMON_PID" 2>/dev/null && { note "daemon ignored SIGTERM for 10 s: SIGKILL"; kill -9 "$DAEMON_PID"; }
+  local end=$(($(date +%s) + STOP_S))
+  while kill -0 "$DAEMON_PID" 2>/dev/null && [ "$(date +%s)" -lt $end ]; do sleep 0.2; done
+  kill -0 "$DAEMON_PID" 2>/dev/null && {
+    timed_out "the daemon to exit on SIGTERM" $STOP_S
+    note "daemon: SIGKILL"
+    kill -9 "$DAEMON_PID"
+  }
   wait "$DAEMON_PID" 2>/dev/null
   DAEMON_RC=$?
   [ -x bin/guised ] || DAEMON_RC=0  # the stand-in (ffmpeg) exits 255 on SIGTERM
@@ -137,12 +154,13 @@ stop_daemon() {
 check_daemon_alive() { check "the daemon still runs" kill -0 "$DAEMON_PID"; }
 check_camera_followed() {  # WHAT: the daemon reads the camera again (guisectl status)
   [ -x bin/guisectl ] || { note "no guisectl staged: camera state not checked"; return; }
-  local i state
-  for i in 1 2 3; do
+  local state end=$(($(date +%s) + FOLLOW_S))
+  while :; do
     bin/guisectl status --json >"$R/status.json" 2>&1
     state=$(sed -n 's/.*"camera": *"\([^"]*\)".*/\1/p' "$R/status.json")
     [ "$state" = ok ] && break
-    sleep 2
+    [ "$(date +%s)" -lt $end ] || { timed_out "guisectl status to say camera: ok" $FOLLOW_S; break; }
+    sleep 1
   done
   check "the daemon follows the camera again $1 (guisectl status: camera ${state:-?})" test "$state" = ok
 }
@@ -154,20 +172,22 @@ ffmpeg_consume() {  # NAME N (N a multiple of 3)
   local graph="[0:v]split[raw][a];[a]select=not(mod(n\\,3)),split[s][c]"
   graph+=";[s]scale=$SMALL_W:$SMALL_H,format=gray[small]"
   graph+=";[c]crop=min(iw\\,ih*4/3):ih,scale=$SMALL_W:$SMALL_H,format=gray[crop]"
-  timeout 120 ffmpeg -hide_banner -nostdin -loglevel info -use_wallclock_as_timestamps 1 \
+  timeout $CONSUMER_S ffmpeg -hide_banner -nostdin -loglevel info -use_wallclock_as_timestamps 1 \
     -copyts -f v4l2 -i $OUT -filter_complex "$graph" \
     -map "[raw]" -frames:v "$2" -fps_mode passthrough -f framecrc "$R/$1.crc" \
     -map "[small]" -frames:v $(($2 / 3)) -fps_mode passthrough -f rawvideo "$R/$1.small" \
     -map "[crop]" -frames:v $(($2 / 3)) -fps_mode passthrough -f rawvideo "$R/$1.crop" >"$R/$1.log" 2>&1
   CONSUMER_RC=$?
+  [ $CONSUMER_RC = 124 ] && timed_out "ffmpeg to read $2 frames from its start" $CONSUMER_S
   awk -F', *' '/^#tb 0:/ { split($0, t, "[: /]+"); tb = t[3] / t[4] }
                !/^#/ { printf "%.6f %d\n", $3 * tb, $5 }' "$R/$1.crc" >"$R/$1.times" 2>/dev/null
   note "ffmpeg consumer $1: rc $CONSUMER_RC, $(frames "$1") frames"
 }
 # vmtool grab: mmap streaming, as browsers and call clients read a camera
 grab() {  # NAME N: in the foreground
-  timeout 120 bin/vmtool grab $OUT "$2" "$R/$1" >"$R/$1.fmt" 2>"$R/$1.log"
+  timeout $CONSUMER_S bin/vmtool grab $OUT "$2" "$R/$1" >"$R/$1.fmt" 2>"$R/$1.log"
   CONSUMER_RC=$?
+  [ $CONSUMER_RC = 124 ] && timed_out "consumer $1 to read $2 frames from its start" $CONSUMER_S
   note "consumer $1: rc $CONSUMER_RC, $(frames "$1") frames, $(head -1 "$R/$1.fmt")"
 }
 grab_bg() {  # NAME: in the background until wait_consumer stops it
@@ -175,28 +195,33 @@ grab_bg() {  # NAME: in the background until wait_consumer stops it
   CONSUMER_PID=$!
   CONSUMER_NAME=$1
 }
-wait_consumer() {  # [SIGNAL]: send SIGNAL first, then wait (at most 30 s)
+wait_consumer() {  # [SIGNAL]: send SIGNAL first, then wait (at most CONSUMER_STOP_S)
   [ -n "${1:-}" ] && kill -"$1" "$CONSUMER_PID" 2>/dev/null
-  local i
-  for i in $(seq 150); do kill -0 "$CONSUMER_PID" 2>/dev/null || break; sleep 0.2; done
-  kill -0 "$CONSUMER_PID" 2>/dev/null && { note "consumer hangs: SIGKILL"; kill -9 "$CONSUMER_PID"; }
+  local end=$(($(date +%s) + CONSUMER_STOP_S))
+  while kill -0 "$CONSUMER_PID" 2>/dev/null && [ "$(date +%s)" -lt $end ]; do sleep 0.2; done
+  kill -0 "$CONSUMER_PID" 2>/dev/null && {
+    timed_out "consumer $CONSUMER_NAME to exit${1:+ on SIG$1}" $CONSUMER_STOP_S
+    note "consumer hangs: SIGKILL"
+    kill -9 "$CONSUMER_PID"
+  }
   wait "$CONSUMER_PID"
   CONSUMER_RC=$?
   note "consumer $CONSUMER_NAME: rc $CONSUMER_RC, $(frames "$CONSUMER_NAME") frames"
 }
 frames() { wc -l <"$R/$1.times" 2>/dev/null || echo 0; }
-wait_frames() {  # N: until the background consumer has N frames (at most 60 s)
-  local end=$(($(date +%s) + 60))
+wait_frames() {  # N: until the background consumer has N frames (at most FRAMES_WAIT_S)
+  local end=$(($(date +%s) + FRAMES_WAIT_S))
   while [ "$(date +%s)" -lt $end ]; do
     [ "$(frames "$CONSUMER_NAME")" -ge "$1" ] && return 0
-    kill -0 "$CONSUMER_PID" 2>/dev/null || return 1
+    kill -0 "$CONSUMER_PID" 2>/dev/null || { note "consumer $CONSUMER_NAME exited"; return 1; }
     sleep 0.2
   done
+  timed_out "consumer $CONSUMER_NAME to reach $1 frames (has $(frames "$CONSUMER_NAME"))" $FRAMES_WAIT_S
   return 1
 }
 more_frames() {  # N DESCRIPTION: checks that N more frames arrive
   local target=$(($(frames "$CONSUMER_NAME") + $1))
-  check "$CONSUMER_NAME: $2 ($1 more frames arrive)" wait_frames $target
+  check "$CONSUMER_NAME: $2 ($1 more frames arrive within $FRAMES_WAIT_S s)" wait_frames $target
 }
 
 check_stream() {  # NAME MIN_FRAMES: count and size of the frames the consumer got
@@ -259,11 +284,12 @@ run_unit_tests() {  # the V4L2 cases of tests/io skip on a host without v4l2loop
     ( exec bin/vmtool camera /dev/video13 yuyv $CAM_W $CAM_H $CAM_FPS "/tmp/cam-${CAM_W}x${CAM_H}.yuyv" ) \
       2>>"$R/camera.log" &
     feeder=$!
-    wait_capture /dev/video13 30
+    wait_capture /dev/video13 $DEVICE_WAIT_S
     # the preview tests need Xvfb and llvmpipe: a minute under TCG for nothing V4L2
     GUISE_CACHE=$share GUISE_TEST_LOOPBACK_OUT=/dev/video12 GUISE_TEST_LOOPBACK_IN=/dev/video13 \
-      timeout 240 "$t" --gtest_brief=1 --gtest_filter=-Preview* >"$R/$name.log" 2>&1
+      timeout $UNIT_TEST_S "$t" --gtest_brief=1 --gtest_filter=-Preview* >"$R/$name.log" 2>&1
     rc=$?
+    [ $rc = 124 ] && timed_out "$name to finish from its start" $UNIT_TEST_S
     kill $feeder
     wait $feeder 2>/dev/null
     skipped=$(sed -n 's/.*\[  SKIPPED \] \([0-9]*\) test.*/\1/p' "$R/$name.log" | head -1)
@@ -286,8 +312,10 @@ start_chromium() {
   [ -d fc-cache ] && mkdir -p /var/cache/fontconfig && cp fc-cache/* /var/cache/fontconfig/
   CHROMIUM_T0=$(now)
   mkdir -p /tmp/chromium
-  GUISE_CHROMIUM_TIMEOUT=$CHROMIUM_TIMEOUT_S GUISE_CHROMIUM_WAIT=go.txt \
-    chromium/open-page /tmp/chromium guise 5 2>"$R/chromium-open-page.log" &
+  GUISE_CHROMIUM_START_TIMEOUT=$CHROMIUM_START_S GUISE_CHROMIUM_GO_TIMEOUT=$CHROMIUM_GO_S \
+  GUISE_CHROMIUM_TIMEOUT=$CHROMIUM_RESULT_S GUISE_CHROMIUM_WAIT=go.txt \
+    chromium/open-page /tmp/chromium guise 5 --ipc-connection-timeout=$CHROMIUM_IPC_S \
+    2>"$R/chromium-open-page.log" &
   CHROMIUM_PID=$!
   note "chromium started in the background (pid $CHROMIUM_PID)"
 }
@@ -306,7 +334,11 @@ finish_chromium() {
   go_t0=$(now)
   echo go >/tmp/chromium/go.txt
   wait "$CHROMIUM_PID"
-  note "chromium: result $(elapsed "$CHROMIUM_T0") s after its start, $(elapsed "$go_t0") s after 'go' (rc $?)"
+  local rc=$?
+  note "chromium: result $(elapsed "$CHROMIUM_T0") s after its start, $(elapsed "$go_t0") s after 'go' (rc $rc)"
+  # open-page's own account: when the page loaded, when it saw 'go', what timed out
+  grep -E '^open-page: (the page|.go.|timed out|chromium exited)' "$R/chromium-open-page.log" |
+    sed 's/^/   /'
   cp -r /tmp/chromium "$R/" 2>/dev/null
   python3 chromium/check-result /tmp/chromium/result.json --label guise \
     --size ${OUT_W}x${OUT_H} --camera ref.thumb --max-camera-ncc $MAX_CAMERA_NCC >"$R/chromium-checks.txt" 2>&1
