@@ -67,8 +67,12 @@ Result<std::string> Client::read_line(std::chrono::milliseconds timeout) {
     if (left <= 0) return make_error(Errc::kTimeout, "guised did not answer in time");
     pollfd p{fd_.get(), POLLIN, 0};
     const int r = ::poll(&p, 1, static_cast<int>(left / 1'000'000) + 1);
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) continue;
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      // Retrying a failing poll() would spin until the deadline.
+      return make_error(Errc::kIo, fmt::format("poll on the guised socket: {}", std::strerror(errno)));
+    }
+    if (r == 0) continue;
     char buf[8192];
     const ssize_t n = ::recv(fd_.get(), buf, sizeof(buf), 0);
     if (n == 0) return make_error(Errc::kDeviceLost, "guised closed the connection");
