@@ -86,10 +86,10 @@ rm -rf "$T/stats"
 kill -TERM $pid
 wait_for 30 sh -c "! kill -0 $pid 2>/dev/null"
 check "SIGTERM stops the daemon after all that" sh -c "! kill -0 $pid 2>/dev/null"
+kill -KILL $pid 2>/dev/null  # only if it did not stop: the check above has failed then
 wait $pid
 rc=$?
 check "a --stats file that cannot be written at exit: exit 74 (was 0)" test $rc = 74
 check "... and the message names it" grep -q -- "--stats $T/stats/stats.json: cannot write the file" "$T/daemon.log"
 check "the y4m output is still published" test -s "$T/out.y4m"
-kill -KILL $pid 2>/dev/null
 finish

@@ -579,10 +579,12 @@ TEST(LoadConfig, AFifoIsRefusedWithItsPathInsteadOfBlocking) {
 }
 
 TEST(LoadConfig, ADeviceIsRefused) {
-  auto r = load_config_or_unblock("/dev/zero");  // read to the end, it has none
+  // /dev/null read as an empty file, i.e. silently the defaults. (Not /dev/zero here: a
+  // regression would read it until memory runs out.)
+  auto r = load_config("/dev/null");
   ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.error().message, HasSubstr("/dev/zero is a character device, not a regular file"));
-  EXPECT_FALSE(load_config("/dev/null").ok());
+  EXPECT_EQ(r.error().code, Errc::kIo);
+  EXPECT_THAT(r.error().message, HasSubstr("/dev/null is a character device, not a regular file"));
 }
 
 TEST(LoadConfig, AFifoOnTheSearchPathIsRefusedNotSkipped) {
