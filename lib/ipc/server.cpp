@@ -212,6 +212,13 @@ Result<std::unique_ptr<Server>> Server::adopt(io::UniqueFd listen_fd, Handler ha
 Result<std::unique_ptr<Server>> Server::create(const std::filesystem::path& path,
                                                AsyncHandler handler, std::string version,
                                                ServerLimits limits) {
+  // A relative path would depend on the daemon's working folder (systemd starts it in /),
+  // and its parent_path() is empty: no folder can be made for it.
+  if (!path.is_absolute()) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("control socket '{}' is a relative path: give an absolute one, "
+                                  "e.g. {}", path.string(), default_socket_path().string()));
+  }
   auto addr = make_address(path);
   if (!addr) return addr.error();
   // The folder we create is private (0700). An existing folder keeps its permissions:

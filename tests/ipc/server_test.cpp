@@ -173,6 +173,18 @@ TEST(ServerFolder, AnExistingFolderKeepsItsPermissions) {
   EXPECT_EQ(st.st_mode & 07777, 01777u) << "a socket in /tmp must not make /tmp private";
 }
 
+TEST(ServerFolder, ARelativePathIsRefusedWithWhatToDo) {
+  // Said '"": cannot create the socket directory' (the parent of "rel.sock" is empty).
+  auto s = Server::create("rel.sock", [](const Request&) { return nlohmann::json{}; }, "test");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error().code, Errc::kInvalidArgument);
+  EXPECT_NE(s.error().message.find("control socket 'rel.sock' is a relative path: give an "
+                                   "absolute one"),
+            std::string::npos)
+      << s.error().message;
+  EXPECT_FALSE(std::filesystem::exists("rel.sock"));
+}
+
 TEST(ServerStale, ARegularFileInTheWayIsNotDeleted) {
   const auto path = test::temp_dir("file") / "control.sock";
   { std::ofstream(path) << "precious"; }
