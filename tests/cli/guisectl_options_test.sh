@@ -20,6 +20,9 @@ expect_usage "replay --size 99999999999x1: an error, not an abort" 64 \
   replay "$CLIP" --out "$T/x.y4m" --size 99999999999x1 -q
 expect_usage "replay --size 320x4322 is refused" 64 "height 4322 is out of range" \
   replay "$CLIP" --out "$T/x.y4m" --size 320x4322 -q
+expect_usage "replay --background /dev/zero: not a regular image file (was \"not found\")" 64 \
+  '"/dev/zero" is a character device, not a regular image file' \
+  replay "$CLIP" --out "$T/x.y4m" --background /dev/zero -q
 "$GUISECTL" replay "$CLIP" --out "$T/ok.y4m" --size 64x48 --fps 240 -q
 check "replay --fps 240 is taken" test "$(probe "$T/ok.y4m" | cut -d, -f1-4)" = "64,48,yuv420p,240/1"
 

@@ -10,6 +10,7 @@
 
 #include "avatar/load.hpp"
 #include "command.hpp"
+#include "config/config.hpp"
 #include "config/value.hpp"
 #include "io/open.hpp"
 #include "io/y4m_sink.hpp"
@@ -51,6 +52,13 @@ int run_replay(const ReplayArgs& a) {
   if (!framing) {
     return report(make_error(Errc::kInvalidArgument,
                              fmt::format("--framing {}: use portrait, letterbox or keep", a.framing)));
+  }
+  // The config's rule for the key first: a device or a fifo is not an image file.
+  {
+    config::Config probe;
+    if (auto v = config::set_value(probe, "render.background", a.background); !v) {
+      return report(make_error(v.error().code, fmt::format("--background: {}", v.error().message)));
+    }
   }
   auto background = render::parse_background(a.background);
   if (!background) {
