@@ -787,8 +787,20 @@ Result<std::vector<std::filesystem::path>> config_dropins(const std::filesystem:
   // Explicit increment(ec): the range-for form throws filesystem_error.
   for (; it != std::filesystem::directory_iterator(); it.increment(ec)) {
     const auto& p = it->path();
+    if (p.extension() != ".toml") continue;
     std::error_code file_ec;
-    if (p.extension() == ".toml" && it->is_regular_file(file_ec)) files.push_back(p);
+    if (it->is_regular_file(file_ec)) {
+      files.push_back(p);
+      continue;
+    }
+    // Sub-folders (and links to nothing) are not drop-ins; a fifo, a device or a socket
+    // named like one is a mistake to report, not a file to skip silently or to read.
+    struct stat st {};
+    if (::stat(p.c_str(), &st) == 0 && !S_ISDIR(st.st_mode)) {
+      return make_error(Errc::kIo, p.string() + " is " + file_type_text(st.st_mode) +
+                                       ", not a regular file: a drop-in must be a plain TOML "
+                                       "file; remove it or rename it not to end in .toml");
+    }
   }
   if (ec) {
     return make_error(Errc::kIo, "cannot list drop-in folder " + dir.string() + ": " +

@@ -615,6 +615,19 @@ TEST(LoadConfig, BrokenFileOnTheSearchPathIsReportedNotSkipped) {
 
 // --- drop-ins -------------------------------------------------------------------------
 
+TEST(DropIns, AFifoNamedLikeADropInIsRefusedWithItsPath) {
+  // It was skipped without a word; reading it would block.
+  const fs::path dir = test::temp_dir("dropin-fifo");
+  write_text(dir / "my.toml", "[camera]\nfps = 5\n");
+  fs::create_directories(dir / "my.toml.d");
+  ASSERT_EQ(::mkfifo((dir / "my.toml.d/50-fifo.toml").c_str(), 0600), 0);
+  auto r = load_config_or_unblock(dir / "my.toml");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, Errc::kIo);
+  EXPECT_THAT(r.error().message, HasSubstr((dir / "my.toml.d/50-fifo.toml").string() +
+                                           " is a fifo, not a regular file"));
+}
+
 TEST(DropIns, AppliedInNameOrderAfterTheMainFile) {
   const fs::path dir = test::temp_dir("dropins");
   ScopedEnv xdg("XDG_CONFIG_HOME", dir.c_str());
