@@ -131,6 +131,12 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   fill(a.image, head, st.skin);
   cv::polylines(a.image, std::vector<std::vector<cv::Point>>{head}, true, st.skin_edge,
                 std::max(2, size / 90), cv::LINE_AA, sh);
+  // The matte is the head's own cover, drawn the same way (anti-aliased coverage): exact.
+  // Everything else is drawn inside the head, but the brows.
+  a.matte = cv::Mat(a.image.size(), CV_8UC1, cv::Scalar(0));
+  fill(a.matte, head, cv::Scalar(255));
+  cv::polylines(a.matte, std::vector<std::vector<cv::Point>>{head}, true, cv::Scalar(255),
+                std::max(2, size / 90), cv::LINE_AA, sh);
   if (st.robot) {
     for (int k = 0; k < 5; ++k) {  // rivets along the crown, above the brows
       const double t = kPi * (k + 4) / 12.0;
@@ -140,10 +146,13 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
                  size / 120, st.skin_edge, cv::FILLED, cv::LINE_AA);
     }
   }
-  // Brows.
+  // Brows (on the robot's flatter crown their outer ends stand out of the head: in the
+  // matte too).
   for (int from : {17, 22}) {
     cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, from, from + 4)}, false,
                   st.brow, std::max(2, size / 45), cv::LINE_AA, sh);
+    cv::polylines(a.matte, std::vector<std::vector<cv::Point>>{poly(p, from, from + 4)}, false,
+                  cv::Scalar(255), std::max(2, size / 45), cv::LINE_AA, sh);
   }
   // Nose.
   cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, 27, 30)}, false, st.skin_edge,

@@ -140,7 +140,14 @@ Result<Avatar> import_avatar(const std::filesystem::path& image_path, const Impo
   }
   ImportOptions o = options;
   if (o.name.empty()) o.name = image_path.stem().string();
-  return annotate_image(bgr, o, aligner, image_path.string());
+  auto a = annotate_image(bgr, o, aligner, image_path.string());
+  if (!a) return a;
+  auto matte = compute_matte(a->image, a->landmarks, o.matte);
+  if (!matte) {
+    return make_error(matte.error().code, fmt::format("{}: {}", image_path.string(), matte.error().message));
+  }
+  a->matte = std::move(*matte);
+  return a;
 }
 
 }  // namespace guise::avatar

@@ -6,6 +6,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "avatar/avatar.hpp"
+#include "avatar/matte.hpp"
 #include "core/result.hpp"
 #include "track/aligner.hpp"
 
@@ -28,6 +29,8 @@ struct ImportOptions {
   int max_canvas_px = 2400;
   /// The detector's resized copy is kept under this size (longer side): bounds the time.
   int max_search_px = 3200;
+  /// How import_avatar() computes the photo's foreground matte (compute_matte()).
+  MatteOptions matte;
 };
 
 /// \brief Annotates a human-like face in \p bgr with the tracker's detector and 68-point
@@ -36,7 +39,8 @@ struct ImportOptions {
 Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& options,
                               const track::Aligner& aligner, const std::string& origin = "image");
 
-/// \brief Reads \p image_path (PNG/JPEG/PPM) and annotate_image()s it.
+/// \brief Reads \p image_path (PNG/JPEG/PPM), annotate_image()s it and computes its
+/// foreground matte (compute_matte(), Avatar::matte).
 Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
                              const track::Aligner& aligner);
 

@@ -13,6 +13,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "avatar/matte.hpp"
+
 namespace guise::avatar {
 namespace {
 
@@ -86,12 +88,12 @@ Result<std::string> string_at(const Ctx& c, const json& obj, const char* key, bo
 }
 
 Result<cv::Mat> read_image(const Ctx& c, const fs::path& dir, const std::string& file,
-                           const std::string& path) {
+                           const std::string& path, int flags = cv::IMREAD_COLOR) {
   if (file.empty() || fs::path(file).is_absolute() || file.find("..") != std::string::npos) {
     return c.fail(path, "expected a file name inside the package folder");
   }
   const fs::path p = dir / file;
-  cv::Mat img = cv::imread(p.string(), cv::IMREAD_COLOR);
+  cv::Mat img = cv::imread(p.string(), flags);
   if (img.empty()) {
     return make_error(Errc::kCorrupt,
                       fmt::format("{}: {}: cannot read image {} (missing, or not PNG/JPEG); "
@@ -285,6 +287,22 @@ Result<Avatar> parse_package(const std::string& text, const fs::path& dir, const
       a.keyframes.push_back({kname, *l});
     }
   }
+  if (j.contains("matte")) {
+    if (!j["matte"].is_string()) return c.fail("/matte", "expected a file name (an 8-bit grey PNG)");
+    auto m = read_image(c, dir, j["matte"].get<std::string>(), "/matte", cv::IMREAD_UNCHANGED);
+    if (!m) return m.error();
+    if (auto ok = validate_matte(*m, size, "/matte"); !ok) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("{}: {}; save it as an 8-bit grey PNG of the image's size "
+                                    "(255 = person), or remove the \"matte\" key to have it "
+                                    "recomputed (docs/avatar.md)", origin, ok.error().message));
+    }
+    a.matte = std::move(*m);
+  } else {
+    // Packages from before the matte: computed in memory (a fraction of a second), never
+    // written back; re-import or save from `guisectl annotate` to store it.
+    if (auto m = compute_matte(a.image, a.landmarks); m) a.matte = std::move(*m);
+  }
   return a;
 }
 
@@ -331,6 +349,7 @@ std::string package_json(const Avatar& a, const std::string& image_file) {
       break;
     case BackgroundMode::kImage: j["background"] = {{"mode", "image"}, {"image", "background.png"}}; break;
   }
+  if (!a.matte.empty()) j["matte"] = "matte.png";
   if (!a.keyframes.empty()) {
     json k = json::object();
     for (const auto& kf : a.keyframes) k[kf.name] = landmarks_json(kf.landmarks);
@@ -365,6 +384,12 @@ Result<fs::path> save_package(const Avatar& a, const fs::path& user_dir, std::st
   }
   for (const auto& k : a.keyframes) {
     if (auto ok = validate_landmarks(k.landmarks, a.image.size(), "/keyframes/" + k.name); !ok) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("avatar '{}' not saved: {}", a.name, ok.error().message));
+    }
+  }
+  if (!a.matte.empty()) {
+    if (auto ok = validate_matte(a.matte, a.image.size(), "/matte"); !ok) {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("avatar '{}' not saved: {}", a.name, ok.error().message));
     }
@@ -407,6 +432,9 @@ Result<fs::path> save_package(const Avatar& a, const fs::path& user_dir, std::st
   if (auto r = write_png(a.image, "image.png"); !r) return cleanup(r.error());
   if (a.background == BackgroundMode::kImage) {
     if (auto r = write_png(a.background_image, "background.png"); !r) return cleanup(r.error());
+  }
+  if (!a.matte.empty()) {
+    if (auto r = write_png(a.matte, "matte.png"); !r) return cleanup(r.error());
   }
   if (auto r = write_file(temp / kPackageFile, package_json(a, "image.png")); !r) return cleanup(r.error());
   sync_dir(temp);
