@@ -564,30 +564,21 @@ void Engine::set_paused(bool paused) {
 }
 
 namespace {
-// Live settings: key -> the config field it changes. Values are strings on the wire.
+// Live settings: key -> how `get` shows the config field of the same name. `set` goes
+// through config::set_value(), the schema's rule for that key, so there is no second setter.
 struct LiveKey {
   const char* key;
   std::string (*get)(const config::Config&);
-  void (*set)(config::Config&, double number, const std::string& text);
-  bool numeric;
 };
 const LiveKey kLiveKeys[] = {
-    {"alpha", [](const config::Config& c) { return fmt::format("{}", c.transfer.alpha); },
-     [](config::Config& c, double v, const std::string&) { c.transfer.alpha = v; }, true},
-    {"log_level", [](const config::Config& c) { return c.daemon.log_level; },
-     [](config::Config& c, double, const std::string& t) { c.daemon.log_level = t; }, false},
-    {"mouth", [](const config::Config& c) { return c.render.mouth; },
-     [](config::Config& c, double, const std::string& t) { c.render.mouth = t; }, false},
-    {"background", [](const config::Config& c) { return c.render.background; },
-     [](config::Config& c, double, const std::string& t) { c.render.background = t; }, false},
-    {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); },
-     [](config::Config& c, double v, const std::string&) { c.transfer.pose_damping = v; }, true},
-    {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); },
-     [](config::Config& c, double v, const std::string&) { c.tracking.smoothing = v; }, true},
-    {"smoothing_beta", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing_beta); },
-     [](config::Config& c, double v, const std::string&) { c.tracking.smoothing_beta = v; }, true},
-    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); },
-     [](config::Config& c, double v, const std::string&) { c.render.texture_weight = v; }, true},
+    {"alpha", [](const config::Config& c) { return fmt::format("{}", c.transfer.alpha); }},
+    {"log_level", [](const config::Config& c) { return c.daemon.log_level; }},
+    {"mouth", [](const config::Config& c) { return c.render.mouth; }},
+    {"background", [](const config::Config& c) { return c.render.background; }},
+    {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); }},
+    {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); }},
+    {"smoothing_beta", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing_beta); }},
+    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); }},
 };
 const LiveKey* find_live_key(const std::string& key) {
   for (const auto& k : kLiveKeys) {
