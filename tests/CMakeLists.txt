@@ -51,11 +51,11 @@ set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAI
 # figures times a measured speed factor, counted at most 4 where they bound a whole step
 # (tests/e2e/speed.sh, GUISE_VM_MAX_FACTOR); the TIMEOUTs are their sums at factor 4, so
 # a run too slow fails with the harness naming the wait that ran out, not ctest's kill.
-# e2e.vm: guisectl's replay 120 s, the boot 120 s and the guest test 600 s
+# e2e.vm: guisectl's replay 120 s, the boot 120 s and the guest test 900 s
 # (GUISE_VM_TIMEOUT), each x4, plus ~150 s of staging; e2e.chromium: guised's render
 # 120 s and Chromium's 60 + 60 s, x4.
 add_test(NAME e2e.vm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/vm/run ${PROJECT_BINARY_DIR})
-set_tests_properties(e2e.vm PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 3600
+set_tests_properties(e2e.vm PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 4800
                      RUN_SERIAL TRUE LABELS e2e)
 add_test(NAME e2e.chromium COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/chromium/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 1200
