@@ -15,6 +15,8 @@
 
 #include "avatar/load.hpp"
 #include "io/open.hpp"
+#include "io/spec.hpp"
+#include "io/y4m_sink.hpp"
 #include "track/detector.hpp"
 
 namespace guise::daemon {
@@ -90,6 +92,11 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   e->source_ = std::move(*source);
   spdlog::info("source: {}", e->source_->info().description);
 
+  std::vector<std::string> y4m_targets;
+  for (const auto& spec : e->options_.sinks) {
+    if (auto s = io::parse_spec(spec, "sink"); s && s->kind == "y4m") y4m_targets.push_back(s->target);
+  }
+  if (auto r = io::check_y4m_targets(y4m_targets); !r) return r.error();
   for (const auto& spec : e->options_.sinks) {
     auto sink = io::open_sink(spec, settings.output);
     if (!sink) return sink.error();
@@ -100,6 +107,19 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   }
   e->live_ = std::make_shared<const config::Config>(c);
   return e;
+}
+
+Result<void> Engine::close_sinks() {
+  join();
+  std::lock_guard lock(sinks_mutex_);
+  Result<void> first;
+  for (SinkSlot& s : sinks_) {
+    if (auto r = s.sink->close(); !r) {
+      spdlog::error("{}", r.error().message);
+      if (first) first = r;
+    }
+  }
+  return first;
 }
 
 void Engine::start() {
@@ -471,6 +491,7 @@ void Engine::apply_reload(const config::Config& before, const config::Config& af
     spdlog::set_level(spdlog::level::from_str(after.daemon.log_level));
   }
   {
+    std::lock_guard writer(settings_mutex_);
     std::lock_guard lock(pending_mutex_);
     auto next = std::make_shared<config::Config>(*live_);
     if (background) {
@@ -541,6 +562,7 @@ Result<void> Engine::use_avatar(const std::string& ref) {
   auto loaded = pipeline_->load(ref);  // reads only immutable settings: safe off-thread
   if (!loaded) return loaded.error();
   {
+    std::lock_guard writer(settings_mutex_);
     std::lock_guard lock(pending_mutex_);
     avatar_name_ = loaded->name;
     auto next = std::make_shared<config::Config>(*live_);
@@ -624,11 +646,16 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
     if (!b) return b.error();
     background = std::move(*b);
   }
-  std::lock_guard lock(pending_mutex_);
-  auto candidate = std::make_shared<config::Config>(*live_);
+  // set_value() may look at a file (a background path): done outside pending_mutex_, which
+  // the output thread takes; settings_mutex_ keeps a concurrent reload from being lost.
+  std::lock_guard writer(settings_mutex_);
+  auto candidate = std::make_shared<config::Config>(*live_config());
   if (auto v = config::set_value(*candidate, key, value); !v) return v.error();
-  live_ = std::move(candidate);  // readers keep the snapshot they hold
-  if (background) pending_background_ = std::move(background);
+  {
+    std::lock_guard lock(pending_mutex_);
+    live_ = std::move(candidate);  // readers keep the snapshot they hold
+    if (background) pending_background_ = std::move(background);
+  }
   if (key == "log_level") spdlog::set_level(spdlog::level::from_str(value));
   settings_dirty_.store(true);
   spdlog::info("set {} = {}", key, value);

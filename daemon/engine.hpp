@@ -65,6 +65,9 @@ class Engine {
   void request_stop() { stop_.store(true); }
   /// \brief Joins the threads. Idempotent.
   void join();
+  /// \brief Closes every sink once the threads are joined (a y4m file is published here);
+  /// the first error, every one logged. Idempotent.
+  Result<void> close_sinks();
   /// \brief True once the engine stopped by itself (frame limit, end of a recording).
   bool finished() const { return finished_.load(); }
   /// \brief True once the first frame has been written to every sink.
@@ -151,6 +154,9 @@ class Engine {
   EventFn events_;
   mutable std::mutex pending_mutex_;      ///< guards pending_*, live_ and the names below
   std::shared_ptr<const config::Config> live_;  ///< see live_config()
+  /// Serialises the writers of live_ (set, avatar use, reload: copy, change, swap); taken
+  /// before pending_mutex_, never by the frame threads.
+  std::mutex settings_mutex_;
   std::optional<render::Background> pending_background_;  // set/reload -> processing thread
   std::optional<avatar::Avatar> pending_avatar_;
   std::atomic<bool> paused_{false};

@@ -349,6 +349,8 @@ int main(int argc, char** argv) {
     rc = fail(guise::make_error(Errc::kIo, fmt::format("--stats {}: cannot write the file: {}",
                                                        *stats_path, std::strerror(errno))));
   }
-  engine->reset();  // closes the sinks: a y4m file is published (renamed) here
+  // Closes the sinks: a y4m file is published (renamed) here; a lost output fails the run.
+  if (auto r = (*engine)->close_sinks(); !r && rc == 0) rc = guise::exit_code_for(r.error().code);
+  engine->reset();
   return rc;
 }

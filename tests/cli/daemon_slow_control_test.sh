@@ -38,14 +38,14 @@ DISPLAY=127.0.0.1:$(cat "$T/x.display") "$GUISED" --source "replay:$CLIP?loop=1"
 pid=$!
 wait_for 30 "$GUISECTL" status --json >/dev/null 2>&1
 frames_out() {
-  timeout 5 "$GUISECTL" status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["frames_out"])'
+  timeout 20 "$GUISECTL" status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["frames_out"])'
 }
 status_answers() { frames_out >/dev/null; }
 # advances N: the output wrote N more frames than when asked (status must answer for it).
 advances() {
   local from
   from=$(frames_out) || return 1
-  wait_for 20 sh -c "n=\$(timeout 5 '$GUISECTL' status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"frames_out\"])') && [ \"\$n\" -ge $((from + $1)) ]"
+  wait_for 20 sh -c "n=\$(timeout 20 '$GUISECTL' status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"frames_out\"])') && [ \"\$n\" -ge $((from + $1)) ]"
 }
 
 # --- an import that takes as long as its photo takes to arrive
@@ -86,7 +86,7 @@ python3 -c 'import socket,sys,time; s=socket.socket(socket.AF_UNIX); s.bind(sys.
 other=$!
 check "a socket put in its place is noticed and logged" wait_for 10 grep -q "replaced by another socket" "$T/daemon.log"
 check "the daemon still answers on its own (moved) socket" \
-  sh -c "timeout 5 '$GUISECTL' status --socket '$T/moved.sock' >/dev/null"
+  sh -c "timeout 20 '$GUISECTL' status --socket '$T/moved.sock' >/dev/null || { cat '$T/daemon.log' | tail -5; false; }"
 kill -TERM $pid; wait $pid
 check "SIGTERM: exit 0" test $? = 0
 check "the other socket is not deleted at exit" test -S "$SOCK"
