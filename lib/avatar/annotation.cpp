@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "avatar/import.hpp"
+#include "avatar/matte.hpp"
 #include "avatar/package.hpp"
 #include "track/shape_model.hpp"
 #include "track/tracker.hpp"
@@ -420,8 +421,15 @@ Result<fs::path> Annotation::save(const fs::path& package_dir, bool force) {
   const bool exists = fs::exists(dir, ec);
   fs::path parent = dir.parent_path();
   if (parent.empty()) parent = ".";
-  auto saved = save_package(avatar_, parent, folder, exists);
+  // A new annotation (a drawing, a photo the detector missed) has no matte yet: computed
+  // from the points placed, so the package is saved with it.
+  Avatar out = avatar_;
+  if (out.matte.empty()) {
+    if (auto m = compute_matte(out.image, out.landmarks); m) out.matte = std::move(*m);
+  }
+  auto saved = save_package(out, parent, folder, exists);
   if (!saved) return make_error(saved.error().code, "not saved: " + saved.error().message);
+  avatar_.matte = out.matte;
   own_package_ = *saved;
   saved_ = state();
   return *saved;

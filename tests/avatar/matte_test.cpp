@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "avatar/annotation.hpp"
 #include "avatar/import.hpp"
 #include "avatar/load.hpp"
 #include "avatar/package.hpp"
@@ -369,6 +370,25 @@ TEST(Matte, ImportTimeOfPhotos) {
               << "): " << 1000 * import_s << " ms CPU, of which the matte " << 1000 * matte_s << " ms\n";
     EXPECT_LT(matte_s, kMaxSeconds512) << name;
   }
+}
+
+TEST(Matte, HandAnnotationIsSavedWithAMatte) {
+  // A drawing annotated by hand (`guisectl annotate`): no matte until saved, then the one
+  // computed from the points placed.
+  auto cartoon = make_builtin_avatar("cartoon", 256);
+  ASSERT_TRUE(cartoon.ok());
+  Avatar drawn = *cartoon;
+  drawn.matte = cv::Mat();
+  auto a = Annotation::create(drawn);
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  const fs::path dir = test::temp_dir("matte-annotate");
+  auto saved = a->save(dir / "toon", false);
+  ASSERT_TRUE(saved.ok()) << saved.error().message;
+  const cv::Mat file = cv::imread((*saved / "matte.png").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(file.type(), CV_8UC1);
+  EXPECT_GE(iou(file >= 128, cartoon->matte >= 128), kMinIoU);
+  EXPECT_EQ(cv::norm(a->avatar().matte, file, cv::NORM_INF), 0);
+  fs::remove_all(dir);
 }
 
 }  // namespace
