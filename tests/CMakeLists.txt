@@ -19,6 +19,7 @@ function(guise_tests stage)
   # GTEST_SKIP() (a device or service this machine lacks) shows as "Skipped" in ctest.
   gtest_discover_tests(guise_${stage}_test DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
+                                  FIXTURES_REQUIRED guise_devices
                                   SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
@@ -60,3 +61,13 @@ set_tests_properties(e2e.vm PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIM
 add_test(NAME e2e.chromium COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/chromium/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 1200
                      LABELS e2e)
+
+# /dev/null and /dev/full are still character devices after every other test: a sink that
+# renamed a file onto a device (as root) would replace the machine's device node.
+add_test(NAME devices.before COMMAND sh -c "test -c /dev/null && test -c /dev/full")
+add_test(NAME devices.after_all COMMAND sh -c "test -c /dev/null && test -c /dev/full")
+set_tests_properties(devices.before PROPERTIES FIXTURES_SETUP guise_devices LABELS unit)
+set_tests_properties(devices.after_all PROPERTIES FIXTURES_CLEANUP guise_devices LABELS unit)
+get_property(guise_plain_tests DIRECTORY PROPERTY TESTS)
+list(REMOVE_ITEM guise_plain_tests devices.before devices.after_all)
+set_tests_properties(${guise_plain_tests} PROPERTIES FIXTURES_REQUIRED guise_devices)

@@ -321,8 +321,9 @@ bool is_hex_colour(std::string_view s) {
 
 Issue check_background(const std::string& v) {
   if (v.empty()) {
-    return std::string("is empty: write \"keep\" (the avatar image's own background), a colour "
-                       "like \"#00b140\" or the path of an image");
+    return std::string("is empty: write \"auto\" (the avatar's own choice), \"keep\" (the avatar "
+                       "image's own background), \"blur\" (it blurred behind the person), a "
+                       "colour like \"#00b140\" or the path of an image");
   }
   if (v[0] == '#' && !is_hex_colour(v)) {
     return toml_string(v) + " is not a colour: write six hex digits after '#', e.g. " +
@@ -332,7 +333,7 @@ Issue check_background(const std::string& v) {
   // before guised starts); one that exists must be a regular file: reading a device such
   // as /dev/zero or a fifo would never end.
   struct stat st {};
-  if (v != "keep" && v[0] != '#' && ::stat(v.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {
+  if (v != "auto" && v != "keep" && v != "blur" && v[0] != '#' && ::stat(v.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {
     return toml_string(v) + " is " + file_type_text(st.st_mode) +
            ", not a regular image file: give the path of a PNG or JPEG image, a colour like "
            "\"#00b140\", or \"keep\"";

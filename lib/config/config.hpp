@@ -49,7 +49,7 @@ struct Config {
     std::string backend = "auto";     ///< [render] backend: auto | gles | cpu
     std::string framing = "portrait"; ///< [render] framing: portrait | letterbox | keep
     std::string mouth = "user";       ///< [render] mouth: user | synthetic
-    std::string background = "keep"; ///< [render] background: keep | #rrggbb | image path
+    std::string background = "auto"; ///< [render] background: auto | keep | blur | #rrggbb | image path
     double texture_weight = 1.0;      ///< [render] texture_weight: 0 switches the texture basis off
 
     bool operator==(const Render&) const = default;

@@ -227,6 +227,61 @@ double ssim(const cv::Mat& a, const cv::Mat& b, cv::Rect box) {
   return cv::mean(map(box))[0];
 }
 
+namespace {
+// Marks in \p hit the pixels of \p g (CV_8UC1) on smeared runs along its rows.
+void smeared_rows(const cv::Mat& g, cv::Mat& hit) {
+  const int w = g.cols, h = g.rows;
+  if (w < kSmearRun || h < 3) return;
+  std::vector<int> across(static_cast<std::size_t>(w) + 1);
+  std::vector<int> lo, hi;  // monotonic deques (indices) of the window's min and max
+  lo.reserve(static_cast<std::size_t>(w));
+  hi.reserve(static_cast<std::size_t>(w));
+  for (int y = 1; y + 1 < h; ++y) {
+    const uchar* row = g.ptr<uchar>(y);
+    const uchar* up = g.ptr<uchar>(y - 1);
+    const uchar* down = g.ptr<uchar>(y + 1);
+    across[0] = 0;
+    for (int x = 0; x < w; ++x) across[x + 1] = across[x] + std::abs(down[x] - up[x]);
+    lo.clear();
+    hi.clear();
+    std::size_t lo_head = 0, hi_head = 0;
+    int marked_to = -1;  // pixels up to here are marked already
+    uchar* out = hit.ptr<uchar>(y);
+    for (int x = 0; x < w; ++x) {
+      while (lo.size() > lo_head && row[lo.back()] >= row[x]) lo.pop_back();
+      lo.push_back(x);
+      while (hi.size() > hi_head && row[hi.back()] <= row[x]) hi.pop_back();
+      hi.push_back(x);
+      const int start = x - kSmearRun + 1;
+      if (start < 0) continue;
+      while (lo[lo_head] < start) ++lo_head;
+      while (hi[hi_head] < start) ++hi_head;
+      if (row[hi[hi_head]] - row[lo[lo_head]] > kSmearFlat) continue;
+      // Across the run: |down - up| per pixel, mean over the run.
+      const double mean_across = (across[x + 1] - across[start]) / static_cast<double>(kSmearRun);
+      if (mean_across < kSmearAcross) continue;
+      for (int k = std::max(start, marked_to + 1); k <= x; ++k) out[k] = 1;
+      marked_to = x;
+    }
+  }
+}
+}  // namespace
+
+double smear_share(const cv::Mat& bgr) {
+  if (bgr.empty()) return 0;
+  cv::Mat g;
+  if (bgr.channels() == 3) {
+    cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+  } else {
+    g = bgr;
+  }
+  cv::Mat hit(g.size(), CV_8UC1, cv::Scalar(0));
+  smeared_rows(g, hit);
+  cv::Mat gt = g.t(), hit_t = hit.t();
+  smeared_rows(gt, hit_t);
+  return static_cast<double>(cv::countNonZero(hit_t)) / static_cast<double>(g.total());
+}
+
 double ncc(const cv::Mat& a, const cv::Mat& b, cv::Rect box) {
   box = clip(box, a) & cv::Rect(0, 0, b.cols, b.rows);
   if (box.area() == 0) return 0;

@@ -95,6 +95,16 @@ Reenactment reenactment(const std::vector<cv::Mat>& output, const std::vector<cv
 /// (clipped); 0 when either patch is flat.
 double ncc(const cv::Mat& a, const cv::Mat& b, cv::Rect box);
 
+/// \brief How much of \p bgr looks smeared: the share of pixels lying on a run of
+/// kSmearRun pixels along one axis (rows or columns) that stays within kSmearFlat grey
+/// levels while the picture varies across the run by at least kSmearAcross grey levels
+/// per pixel of the run (the mean of |next - previous| across it). Stretched edge pixels
+/// make exactly such runs; a real camera picture has few, a flat colour none.
+inline constexpr int kSmearRun = 32;
+inline constexpr int kSmearFlat = 2;
+inline constexpr double kSmearAcross = 2.0;
+double smear_share(const cv::Mat& bgr);
+
 /// \brief The naive 2D puppet the benchmark compares against: the driver's landmark
 /// deformation (relative to its first frame, pose removed by a similarity) added to the
 /// avatar's landmarks, the driver's similarity pose applied, and the avatar image warped

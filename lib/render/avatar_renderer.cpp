@@ -241,23 +241,20 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
     m_src.at<double>(0, 0) *= sx, m_src.at<double>(1, 0) *= sx;
     m_src.at<double>(0, 1) *= sy, m_src.at<double>(1, 1) *= sy;
   }
-  cv::Mat framed;
-  const int border =
-      options_.framing == Framing::kLetterbox ? cv::BORDER_CONSTANT : cv::BORDER_REPLICATE;
-  cv::warpAffine(src, framed, m_src, options_.output, cv::INTER_LINEAR, border,
-                 options_.background);
-  const Background background = options_.background_override.mode != avatar::BackgroundMode::kKeep
-                                    ? options_.background_override
-                                    : avatar_background(avatar);
-  cv::Mat alpha;  // the avatar's own transparency, framed: its foreground when it has one
-  if (background.mode != avatar::BackgroundMode::kKeep && avatar.image.channels() == 4) {
-    cv::Mat a;
-    cv::extractChannel(avatar.image, a, 3);
-    if (a.depth() == CV_16U) a.convertTo(a, CV_8U, 1.0 / 257);
-    if (a.depth() == CV_8U) {
-      if (src.size() != a.size()) cv::resize(a, a, src.size(), 0, 0, cv::INTER_AREA);
-      cv::warpAffine(a, alpha, m_src, options_.output, cv::INTER_LINEAR, border, cv::Scalar(0));
-    }
+  const Background background = options_.background_override.from_avatar
+                                    ? avatar_background(avatar)
+                                    : options_.background_override;
+  // The person: the avatar's matte, else its image's own transparency, at the size of src.
+  cv::Mat matte;
+  if (!avatar.matte.empty() && avatar.matte.type() == CV_8UC1) {
+    matte = avatar.matte;  // resized to src below if it was made for another size
+  } else if (avatar.image.channels() == 4) {
+    cv::extractChannel(avatar.image, matte, 3);
+    if (matte.depth() == CV_16U) matte.convertTo(matte, CV_8U, 1.0 / 257);
+    if (matte.depth() != CV_8U) matte.release();
+  }
+  if (!matte.empty() && matte.size() != src.size()) {
+    cv::resize(matte, matte, src.size(), 0, 0, cv::INTER_AREA);
   }
 
   const cv::Matx23d a(m.ptr<double>());
@@ -282,7 +279,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
                       fmt::format("avatar '{}': {}", avatar.name, mesh.error().message));
   }
 
-  replace_background(framed, alpha, *mesh, background);
+  cv::Mat framed = compose_framed(src, matte, m_src, options_.output, *mesh, background);
 
   // Commit: nothing below refuses the avatar.
   framing_ = m;
@@ -426,7 +423,8 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
   if (options_.mouth == MouthMode::kUser && oral != nullptr && oral->camera != nullptr) {
     // A camera frame that cannot be used leaves the synthetic interior in place.
     auto r = composite_oral_cavity(out, *oral->camera, oral->user_points, input.target,
-                                   oral->confidence, options_.oral, mouth_scratch_);
+                                   oral->confidence, interior_colour_, options_.oral,
+                                   mouth_scratch_);
     last_user_mouth_ = r.ok() && *r;
   }
   return {};

@@ -11,28 +11,41 @@
 
 namespace guise::render {
 
-/// \brief What shows behind the avatar's head: its own image (keep), a colour or an image.
+/// \brief What shows behind the avatar's head: its own image (keep), its own background
+/// blurred (blur), a colour or an image; or whatever the avatar asks for (auto).
 struct Background {
   avatar::BackgroundMode mode = avatar::BackgroundMode::kKeep;
+  /// "auto": the avatar's own choice (avatar.json "background"; photos blur, built-ins keep)
+  bool from_avatar = true;
   cv::Scalar colour{0, 0, 0};  ///< BGR, for kColour
   cv::Mat image;               ///< BGR 8 bit, for kImage
-  std::string spec = "keep";   ///< as written: "keep", "#rrggbb" or the image's path
+  std::string spec = "auto";   ///< as written: "auto", "keep", "blur", "#rrggbb" or a path
 };
 
-/// \brief Parses config `render.background` / `guisectl set background`: "keep", "#rrggbb"
-/// or the path of an image (decoded now: an unreadable file is an error naming it).
+/// \brief Parses config `render.background` / `guisectl set background`: "auto", "keep",
+/// "blur", "#rrggbb" or the path of an image (decoded now: an unreadable file is an error
+/// naming it).
 Result<Background> parse_background(std::string_view spec);
 
 /// \brief The background \p avatar's package asks for (avatar.json "background").
 Background avatar_background(const avatar::Avatar& avatar);
 
-/// \brief Replaces the background of the framed avatar \p framed (BGR, in place) by
-/// \p background. The foreground is \p alpha where given (CV_8UC1, framed size: the
-/// avatar image's own transparency), else the head: the hull of the face outline and the
-/// mesh's head ring (forehead, ears, neck), feathered so no hard seam shows. Done once per
-/// avatar (set_avatar), so it costs nothing per frame; the mesh's outer ring and border
-/// are anchored, so the new background stays still while the head moves.
-void replace_background(cv::Mat& framed, const cv::Mat& alpha, const Mesh& mesh,
-                        const Background& background);
+/// \brief The framed avatar on its backdrop, once per avatar (set_avatar), so it costs
+/// nothing per frame.
+///
+/// \p image (BGR 8 bit) is mapped into an \p output frame by \p to_output (2x3 CV_64F,
+/// scale and translation: framing_transform()). Edge pixels are never stretched: where
+/// the image does not cover the frame lies a backdrop, the image's own background (the
+/// person filled in from around it) mirrored outwards, blurred and darkened, and the
+/// image's edge is feathered into it. \p matte (CV_8UC1 of \p image's size, 255 the
+/// person; may be empty) separates the person from the photo's background for the blur,
+/// colour and image modes; without one, the head (hull of the face outline and the mesh's
+/// head ring, feathered) stands for it. The mesh's outer ring and border are anchored,
+/// so the backdrop stays still while the head moves.
+cv::Mat compose_framed(const cv::Mat& image, const cv::Mat& matte, const cv::Mat& to_output,
+                       cv::Size output, const Mesh& mesh, const Background& background);
+
+/// \brief Whether \p image_size mapped by \p to_output covers every pixel of \p output.
+bool covers_output(cv::Size image_size, const cv::Mat& to_output, cv::Size output);
 
 }  // namespace guise::render

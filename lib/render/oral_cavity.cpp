@@ -39,6 +39,43 @@ void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::
   for (int k = 0; k < 8; ++k) out[k] = pt(p, 60 + k) - cv::Point2f(origin);
 }
 
+// The interior fades in over this fraction of the inner mouth's width from the lip line
+// (at least kMinFeatherPx): the lips seem to close over it, no polygon edge shows.
+constexpr float kFeather = 0.08f;
+constexpr float kMinFeatherPx = 1.5f;
+
+// Distance from (x, y) to the nearest edge of \p poly (pixel centres, box coordinates).
+float edge_distance(const std::array<cv::Point2f, 8>& poly, float x, float y) {
+  float best = kFar;
+  for (int k = 0; k < 8; ++k) {
+    const cv::Point2f a = poly[k], b = poly[(k + 1) % 8];
+    const cv::Point2f ab = b - a, ap = cv::Point2f(x, y) - a;
+    const float len2 = ab.dot(ab);
+    const float t = len2 > 1e-12f ? std::clamp(ap.dot(ab) / len2, 0.f, 1.f) : 0.f;
+    const cv::Point2f d = ap - t * ab;
+    best = std::min(best, d.x * d.x + d.y * d.y);
+  }
+  return std::sqrt(best);
+}
+
+// Feather width for the mouth \p poly.
+float feather_px(const std::array<cv::Point2f, 8>& poly) {
+  const cv::Point2f w = poly[4] - poly[0];  // the inner corners, 64 - 60
+  return std::max(kMinFeatherPx, kFeather * std::hypot(w.x, w.y));
+}
+
+// How much of the interior shows at (x, y): its polygon coverage \p mask_value, fading in
+// over \p feather pixels from the lip line.
+float feathered(uchar mask_value, const std::array<cv::Point2f, 8>& poly, float feather, int x,
+                int y) {
+  if (!mask_value) return 0.f;
+  const float d = edge_distance(poly, static_cast<float>(x), static_cast<float>(y));
+  const float t = std::clamp(d / feather, 0.f, 1.f);
+  return mask_value * (1.f / 255) * t * t * (3 - 2 * t);
+}
+
+double luma(const cv::Scalar& bgr) { return 0.114 * bgr[0] + 0.587 * bgr[1] + 0.299 * bgr[2]; }
+
 
 }  // namespace
 
@@ -77,7 +114,8 @@ float inner_mouth_area(const avatar::Landmarks& p) {
 Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera,
                                    const avatar::Landmarks& user_points,
                                    const avatar::Landmarks& avatar_target, float confidence,
-                                   const OralCavityOptions& options, MouthScratch& scratch) {
+                                   const cv::Scalar& tone, const OralCavityOptions& options,
+                                   MouthScratch& scratch) {
   // The privacy gate comes first: below the threshold, not one camera pixel is read.
   if (!(confidence >= options.min_confidence)) return false;
   if (!out || !camera || out.pixels().type() != CV_8UC3 || camera.pixels().type() != CV_8UC3) {
@@ -132,6 +170,14 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
   }
   cv::remap(camera.pixels(), warped, scratch.map_xy(local), scratch.map_a(local), cv::INTER_LINEAR,
             cv::BORDER_REPLICATE);
+  // The avatar's colour at the user's brightness: the tone's offset from its own grey,
+  // scaled down in the dark (a black throat stays black) and never more than the tone's.
+  const double tone_luma = std::max(1.0, luma(tone));
+  const float offset[3] = {static_cast<float>(tone[0] - tone_luma),
+                           static_cast<float>(tone[1] - tone_luma),
+                           static_cast<float>(tone[2] - tone_luma)};
+  const float inv_tone_luma = static_cast<float>(1.0 / tone_luma);
+  const float feather = feather_px(poly);
   cv::Mat dst = dst_all(box);
   for (int y = 0; y < box.height; ++y) {
     const auto* id = ids.ptr<std::uint16_t>(y);
@@ -140,9 +186,12 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
     cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
     for (int x = 0; x < box.width; ++x) {
       if (!id[x] || !mk[x]) continue;
-      const float a = mk[x] * (1.f / 255);
+      const float a = feathered(mk[x], poly, feather, x, y);
+      if (a <= 0.f) continue;
+      const float l = 0.114f * src[x][0] + 0.587f * src[x][1] + 0.299f * src[x][2];
+      const float k = std::min(1.f, l * inv_tone_luma);
       for (int c = 0; c < 3; ++c)
-        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + src[x][c] * a);
+        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1 - a) + (l + offset[c] * k) * a);
     }
   }
   return true;
@@ -162,6 +211,7 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
   const float open = std::clamp(std::isfinite(mouth_openness) ? mouth_openness : 0.f, 0.f, 1.f);
   const float cy = 0.5f * (target(62, 1) + target(66, 1)) - static_cast<float>(box.y);
   const float half = std::max(1.f, 0.5f * std::abs(target(66, 1) - target(62, 1)));
+  const float feather = feather_px(poly);
   cv::Mat dst = out(box);
   for (int y = 0; y < box.height; ++y) {
     const uchar* mk = mask.ptr<uchar>(y);
@@ -170,7 +220,8 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
     const float k = 1 - kCentreDarkening * open * near;
     for (int x = 0; x < box.width; ++x) {
       if (!mk[x]) continue;
-      const float a = mk[x] * (1.f / 255);
+      const float a = feathered(mk[x], poly, feather, x, y);
+      if (a <= 0.f) continue;
       for (int c = 0; c < 3; ++c) {
         px[x][c] =
             cv::saturate_cast<uchar>(px[x][c] * (1 - a) + static_cast<float>(colour[c]) * k * a);

@@ -30,10 +30,15 @@ struct MouthScratch {
   void reserve(cv::Size size);
 };
 
-/// \brief THE one function that reads camera pixels into a rendered frame (DESIGN.md's
-/// privacy invariant). Warps the user's inner mouth (inner lips 60-67 of \p user_points,
-/// camera coordinates) into the avatar's inner mouth (\p avatar_target, output
-/// coordinates) of \p out, piecewise affine over a fixed triangulation of the inner lips.
+/// \brief THE one function that reads camera pixels into a rendered frame (the privacy
+/// invariant, docs/architecture.md). Warps the user's inner mouth (inner lips 60-67 of
+/// \p user_points, camera coordinates) into the avatar's inner mouth (\p avatar_target,
+/// output coordinates) of \p out, piecewise affine over a fixed triangulation of the
+/// inner lips.
+///
+/// The mouth belongs to the avatar: each pixel keeps the user's brightness (teeth, tongue,
+/// the dark of the throat) but takes its colour from \p tone (BGR, the avatar's interior
+/// colour), so a grey avatar gets a grey mouth; the edge fades in under the lips.
 ///
 /// Reads and writes nothing unless \p confidence >= options.min_confidence (NaN never
 /// passes) and both mouths are open; camera pixels outside the user's inner-lip polygon
@@ -43,11 +48,12 @@ struct MouthScratch {
 Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera,
                                    const avatar::Landmarks& user_points,
                                    const avatar::Landmarks& avatar_target, float confidence,
-                                   const OralCavityOptions& options, MouthScratch& scratch);
+                                   const cv::Scalar& tone, const OralCavityOptions& options,
+                                   MouthScratch& scratch);
 
 /// \brief Paints a synthetic interior inside the inner lips of \p target: \p colour,
-/// darkening towards the middle as \p mouth_openness (0 closed .. 1 wide open) grows.
-/// No camera pixel is involved. \p out is BGR.
+/// darkening towards the middle as \p mouth_openness (0 closed .. 1 wide open) grows, its
+/// edge fading in under the lips. No camera pixel is involved. \p out is BGR.
 void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
                            float mouth_openness, MouthScratch& scratch);
 

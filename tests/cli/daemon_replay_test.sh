@@ -7,7 +7,7 @@
   2>"$T/log"
 check "guised --frames 90 exits 0" test $? = 0
 check "ffprobe: 90 frames of 1280x720 yuv420p at 30 fps" test "$(probe "$T/out.y4m")" = "1280,720,yuv420p,30/1,90"
-check "no partial file left" test ! -e "$T/out.y4m.partial"
+check "no partial file left" test -z "$(ls -A "$T" | grep partial)"
 check "stats count 90 output frames" test "$(json "$T/stats.json" frames_out)" = 90
 check "the log names the source and the sink" grep -q "sink: y4m:$T/out.y4m" "$T/log"
 
@@ -17,7 +17,8 @@ check "--size and --fps are honoured" test "$(probe "$T/small.y4m")" = "320,240,
 # SIGTERM: a looping replay runs until stopped, then publishes whole frames only.
 "$GUISED" --source "replay:$CLIP?loop=1" --sink "y4m:$T/term.y4m" --size 64x48 2>"$T/term.log" &
 pid=$!
-check "output grows while running" wait_for 20 test -s "$T/term.y4m.partial"
+grows() { local f; for f in "$T"/.term.y4m.*.partial; do [ -s "$f" ] && return 0; done; return 1; }
+check "output grows while running (in a temporary file beside it)" wait_for 20 grows
 kill -TERM $pid
 wait $pid
 check "SIGTERM: exit 0" test $? = 0

@@ -18,4 +18,31 @@ check "bad --framing is refused" grep -q "use portrait, letterbox or keep" "$T/e
 check "nothing written on error" test ! -e "$T/x.y4m"
 "$GUISECTL" replay --help >"$T/help"
 check "replay --help" grep -q -- "--framing" "$T/help"
+# Outputs that are not regular files: written in place, never renamed onto.
+"$GUISECTL" replay "$CLIP" --avatar mask --size 64x48 --out /dev/null -q
+check "--out /dev/null exits 0" test $? = 0
+check "/dev/null is still a character device" test -c /dev/null
+"$GUISECTL" replay "$CLIP" --avatar mask --size 64x48 --out - -q >"$T/stdout.y4m"
+check "--out - writes the stream to standard output" test "$(probe "$T/stdout.y4m")" = "64,48,yuv420p,30/1,120"
+"$GUISECTL" replay "$CLIP" --avatar mask --size 64x48 --out - -q | head -c 9 >"$T/head"
+check "--out - into a pipe that closes early" test "$(cat "$T/head")" = YUV4MPEG2
+mkfifo "$T/fifo.y4m"
+cat "$T/fifo.y4m" >"$T/from-fifo.y4m" &
+reader=$!
+"$GUISECTL" replay "$CLIP" --avatar mask --size 64x48 --out "$T/fifo.y4m" -q
+rc=$?
+wait $reader
+check "--out FIFO exits 0" test $rc = 0
+check "--out FIFO: the reader gets frames" test "$(probe "$T/from-fifo.y4m" | cut -d, -f1-4)" = "64,48,yuv420p,30/1"
+check "the FIFO is still a FIFO" test -p "$T/fifo.y4m"
+"$GUISECTL" replay "$CLIP" --avatar mask --size 64x48 --out /dev/full -q 2>"$T/err"
+rc=$?
+check "--out /dev/full fails with a clear message" test $rc -ne 0 -a $rc -lt 128
+check "--out /dev/full: names the device" grep -q "/dev/full" "$T/err"
+check "/dev/full is still a character device" test -c /dev/full
+mkdir "$T/folder"
+"$GUISECTL" replay "$CLIP" --avatar mask --size 64x48 --out "$T/folder" -q 2>"$T/err"
+check "--out FOLDER is refused" test $? -ne 0
+check "--out FOLDER: says it is a folder" grep -q "a folder" "$T/err"
+check "--out FOLDER: nothing left beside it" test -z "$(ls -A "$T" | grep partial)"
 finish

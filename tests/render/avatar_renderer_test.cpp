@@ -74,6 +74,7 @@ TEST(AvatarRenderer, AHugeAvatarImageRendersLikeASmallOne) {
   avatar::Avatar big = small;
   const float k = 8000.f / 512;
   cv::resize(small.image, big.image, {8000, 8000}, 0, 0, cv::INTER_LINEAR);
+  if (!small.matte.empty()) cv::resize(small.matte, big.matte, {8000, 8000}, 0, 0, cv::INTER_LINEAR);
   big.landmarks = (small.landmarks.array() + 0.5f) * k - 0.5f;
   for (auto& p : big.pupils)
     p.centre = (p.centre + cv::Point2f(0.5f, 0.5f)) * k - cv::Point2f(0.5f, 0.5f), p.radius *= k;

@@ -63,9 +63,18 @@ TEST(CpuWarper, AKnownAffineTargetReproducesWarpAffine) {
   cv::absdiff(out(inner), expected(inner), d);
   cv::Mat grey;
   cv::cvtColor(d, grey, cv::COLOR_BGR2GRAY);
+  // Where the target's preimage leaves the texture, the mesh (anchored at the frame's
+  // corners) and warpAffine's replicated border show different parts of the backdrop:
+  // compare where both sample the texture itself.
+  cv::Mat inside;
+  cv::warpAffine(cv::Mat(tex.size(), CV_8UC1, cv::Scalar(255)), inside, cv::Mat(a), tex.size(),
+                 cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::erode(inside, inside, cv::Mat(), cv::Point(-1, -1), 2);
+  grey.setTo(0, inside(inner) == 0);
   double worst = 0;
-  cv::minMaxLoc(grey, nullptr, &worst);
-  EXPECT_LE(worst, kAffineMax);
+  cv::Point where;
+  cv::minMaxLoc(grey, nullptr, &worst, nullptr, &where);
+  EXPECT_LE(worst, kAffineMax) << "at " << where;
   EXPECT_EQ(w.last_region(), cv::Rect(0, 0, tex.cols, tex.rows));
 }
 

@@ -100,26 +100,43 @@ TEST(OralCavity, OpeningTheMouthMovesTheLipsApartAndShowsADarkInterior) {
   EXPECT_GT(dark_rows(f.out.pixels()), dark_rows(closed) + open / 2);
 }
 
+// Pixels whose grey level differs from \p base's by more than kShownLevels: where the
+// camera's (bright) mouth shows over the synthetic (dark) interior.
+constexpr int kShownLevels = 40;
+int shown_pixels(const cv::Mat& img, const cv::Mat& base, const cv::Mat& where = {}) {
+  cv::Mat a, b, d;
+  cv::cvtColor(img, a, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(base, b, cv::COLOR_BGR2GRAY);
+  cv::absdiff(a, b, d);
+  if (!where.empty()) d.setTo(0, where == 0);
+  return cv::countNonZero(d > kShownLevels);
+}
+
 TEST(OralCavity, CopiesTheUsersMouthOnlyWhileTrackingIsConfident) {
   auto r = renderer(MouthMode::kUser);
   Frames f;
   OralCavityInput oral{&f.camera, user_face(20), kConfident};
   RenderInput in = r->neutral_input();
   in.target = test::open_mouth(in.target, 25);
+  ASSERT_TRUE(r->render(in, nullptr, f.out).ok());
+  const cv::Mat without = f.out.pixels().clone();  // the synthetic interior alone
   ASSERT_TRUE(r->render(in, &oral, f.out).ok());
   EXPECT_TRUE(r->last_used_user_mouth());
-  const int shown = green_pixels(f.out.pixels());
-  EXPECT_GT(shown, 200) << "the user's (green) oral cavity fills the avatar's mouth";
-  // Only inside the avatar's inner lips.
+  EXPECT_GT(shown_pixels(f.out.pixels(), without), 200)
+      << "the user's (bright) oral cavity fills the avatar's mouth";
+  // Only inside the avatar's inner lips: elsewhere the frame is the one without it.
   cv::Mat outside(f.out.pixels().size(), CV_8UC1, cv::Scalar(255));
   std::vector<cv::Point> lips;
   for (int i = 60; i < 68; ++i)
     lips.emplace_back(cvRound(in.target(i, 0)), cvRound(in.target(i, 1)));
   cv::fillPoly(outside, std::vector<std::vector<cv::Point>>{lips}, cv::Scalar(0));
   cv::erode(outside, outside, cv::Mat(), {-1, -1}, 2);
-  cv::Mat masked = cv::Mat::zeros(f.out.pixels().size(), CV_8UC3);
-  f.out.pixels().copyTo(masked, outside);
-  EXPECT_EQ(green_pixels(masked), 0);
+  cv::Mat diff;
+  cv::absdiff(f.out.pixels(), without, diff);
+  cv::Mat diff_outside = cv::Mat::zeros(diff.size(), diff.type());
+  diff.copyTo(diff_outside, outside);
+  EXPECT_EQ(cv::norm(diff_outside, cv::NORM_INF), 0);
+  EXPECT_EQ(green_pixels(f.out.pixels()), 0) << "the camera's colour never shows as it is";
 
   // Below the threshold (and for NaN) nothing of the camera shows, and the compositor
   // itself is a no-op.
@@ -127,15 +144,51 @@ TEST(OralCavity, CopiesTheUsersMouthOnlyWhileTrackingIsConfident) {
     oral.confidence = c;
     ASSERT_TRUE(r->render(in, &oral, f.out).ok());
     EXPECT_FALSE(r->last_used_user_mouth());
-    EXPECT_EQ(green_pixels(f.out.pixels()), 0);
+    EXPECT_EQ(cv::norm(f.out.pixels(), without, cv::NORM_INF), 0);
     const cv::Mat before = f.out.pixels().clone();
     MouthScratch scratch;
     auto done = composite_oral_cavity(f.out, f.camera, oral.user_points, in.target, c,
-                                      OralCavityOptions{}, scratch);
+                                      cv::Scalar(40, 30, 75), OralCavityOptions{}, scratch);
     ASSERT_TRUE(done.ok());
     EXPECT_FALSE(*done);
     EXPECT_EQ(cv::norm(before, f.out.pixels(), cv::NORM_INF), 0);
   }
+}
+
+TEST(OralCavity, TheMouthTakesTheAvatarsColoursAndFadesInUnderTheLips) {
+  // A grey avatar (the mask in grey) and a green camera mouth: the mouth is grey too.
+  static avatar::Avatar grey = avatar::make_builtin_avatar("mask", 512).value();
+  cv::cvtColor(grey.image, grey.image, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(grey.image, grey.image, cv::COLOR_GRAY2BGR);
+  RenderOptions o;
+  o.backend = Backend::kCpu;
+  o.mouth = MouthMode::kUser;
+  auto r = AvatarRenderer::create(o).value();
+  ASSERT_TRUE(r->set_avatar(grey).ok());
+  Frames f;
+  OralCavityInput oral{&f.camera, user_face(20), kConfident};
+  RenderInput in = r->neutral_input();
+  in.target = test::open_mouth(in.target, 25);
+  ASSERT_TRUE(r->render(in, nullptr, f.out).ok());
+  const cv::Mat without = f.out.pixels().clone();
+  ASSERT_TRUE(r->render(in, &oral, f.out).ok());
+  ASSERT_TRUE(r->last_used_user_mouth());
+  EXPECT_GT(shown_pixels(f.out.pixels(), without), 200);
+  std::vector<cv::Mat> ch;
+  cv::split(f.out.pixels(), ch);
+  EXPECT_EQ(cv::norm(ch[0], ch[1], cv::NORM_INF), 0) << "no colour on a grey avatar";
+  EXPECT_EQ(cv::norm(ch[1], ch[2], cv::NORM_INF), 0);
+  // The lip line: right inside the inner lips the camera shows less than in the middle,
+  // so no hard polygon edge.
+  const int x = cvRound(0.5f * (in.target(62, 0) + in.target(66, 0)));
+  const int top = cvCeil(in.target(62, 1)), mid = cvRound(0.5f * (in.target(62, 1) + in.target(66, 1)));
+  cv::Mat g, g0;
+  cv::cvtColor(f.out.pixels(), g, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(without, g0, cv::COLOR_BGR2GRAY);
+  const int edge_change = std::abs(g.at<uchar>(top, x) - g0.at<uchar>(top, x));
+  const int mid_change = std::abs(g.at<uchar>(mid, x) - g0.at<uchar>(mid, x));
+  EXPECT_GT(mid_change, kShownLevels);
+  EXPECT_LT(edge_change, mid_change / 2) << "the interior fades in under the lip";
 }
 
 TEST(OralCavity, SyntheticMouthNeverShowsTheCamera) {

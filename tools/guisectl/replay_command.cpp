@@ -28,7 +28,7 @@ struct ReplayArgs {
   std::string out;
   std::string size = "1280x720";
   std::string framing = "portrait";
-  std::string background = "keep";
+  std::string background = "auto";
   int fps = 30;
   bool quiet = false;
 };
@@ -98,7 +98,9 @@ int run_replay(const ReplayArgs& a) {
       std::fprintf(stderr, "\rguisectl replay: %llu frames", static_cast<unsigned long long>(n));
     }
   }
-  sink->reset();  // publishes OUT (written as OUT.partial until complete)
+  // Publishes OUT (a file is written to a temporary one in its folder until complete).
+  if (auto c = (*sink)->close(); !c) return report(c.error());
+  sink->reset();
   if (!a.quiet) {
     std::fprintf(stderr, "%sguisectl replay: %llu frames -> %s\n", progress ? "\r" : "",
                  static_cast<unsigned long long>(n), a.out.c_str());
@@ -113,13 +115,17 @@ void add_replay(CLI::App& app, int& exit_code) {
   cmd->add_option("input", args->input, "video file, y4m file or image folder")->required();
   cmd->add_option("-a,--avatar", args->avatar, "built-in avatar name, package folder or image")
       ->capture_default_str();
-  cmd->add_option("-o,--out", args->out, "output .y4m file")->required();
+  cmd->add_option("-o,--out", args->out,
+                  "output .y4m file, a fifo, a device such as /dev/null, or - for standard "
+                  "output")
+      ->required();
   cmd->add_option("--size", args->size,
                   "output WIDTHxHEIGHT, even, width 16..7680, height 16..4320")
       ->capture_default_str();
   cmd->add_option("--framing", args->framing, "portrait | letterbox | keep")->capture_default_str();
   cmd->add_option("--background", args->background,
-                  "keep (the avatar's own) | #rrggbb | an image path: behind the head")
+                  "auto (the avatar's own: photos blur, built-ins keep) | keep | blur | #rrggbb | an image "
+                  "path: behind the person")
       ->capture_default_str();
   cmd->add_option("--fps", args->fps, "frame rate written in the y4m header, 1..240")
       ->capture_default_str();
