@@ -31,6 +31,7 @@ struct Keyframe {
 /// \brief What the renderer shows around the face.
 enum class BackgroundMode {
   kKeep,    ///< the avatar image's own background, deformed smoothly with the face
+  kBlur,    ///< the image's own background, blurred and darkened behind the person (photos)
   kColour,  ///< a flat colour
   kImage,   ///< another image (\c background_image)
 };

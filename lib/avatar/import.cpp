@@ -127,6 +127,8 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
   }
   a.pupils = pupils_from_eyes(a.landmarks);
   a.has_pupils = true;
+  // A photo's own background, blurred behind the person, is what a caller expects to see.
+  a.background = BackgroundMode::kBlur;
   return a;
 }
 

@@ -245,11 +245,13 @@ Result<Avatar> parse_package(const std::string& text, const fs::path& dir, const
   if (j.contains("background")) {
     const json& b = j["background"];
     if (!b.is_object() || !b.contains("mode") || !b["mode"].is_string()) {
-      return c.fail("/background/mode", "expected \"keep\", \"colour\" or \"image\"");
+      return c.fail("/background/mode", "expected \"keep\", \"blur\", \"colour\" or \"image\"");
     }
     const std::string mode = b["mode"].get<std::string>();
     if (mode == "keep") {
       a.background = BackgroundMode::kKeep;
+    } else if (mode == "blur") {
+      a.background = BackgroundMode::kBlur;
     } else if (mode == "colour") {
       a.background = BackgroundMode::kColour;
       const json* col = b.contains("colour") ? &b["colour"] : nullptr;
@@ -275,7 +277,7 @@ Result<Avatar> parse_package(const std::string& text, const fs::path& dir, const
       a.background_image = std::move(*bg);
     } else {
       return c.fail("/background/mode",
-                    fmt::format("unknown mode \"{}\" (expected keep, colour or image)", mode));
+                    fmt::format("unknown mode \"{}\" (expected keep, blur, colour or image)", mode));
     }
   }
   if (j.contains("keyframes")) {
@@ -341,6 +343,7 @@ std::string package_json(const Avatar& a, const std::string& image_file) {
   }
   switch (a.background) {
     case BackgroundMode::kKeep: j["background"] = {{"mode", "keep"}}; break;
+    case BackgroundMode::kBlur: j["background"] = {{"mode", "blur"}}; break;
     case BackgroundMode::kColour:
       j["background"] = {{"mode", "colour"},
                          {"colour", json::array({static_cast<int>(a.background_colour[2]),
