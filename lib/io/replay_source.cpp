@@ -101,19 +101,24 @@ class ReplaySource final : public Source {
         fps_(fps),
         path_(std::move(path)),
         options_(options),
+        next_stall_(static_cast<std::uint64_t>(std::max(0L, options.stall_at))),
         pool_(pending_.cols, pending_.rows, CV_8UC3, kPoolSize) {}
 
   Result<CameraFrame> read(milliseconds timeout) override {
     const TimestampNs deadline = monotonic_now_ns() + nanoseconds(timeout).count();
     // A simulated stall: nothing arrives until it is over (or the caller gives up).
-    if (options_.stall_at > 0 && delivered_ == static_cast<std::uint64_t>(options_.stall_at) &&
-        !stalled_) {
+    if (options_.stall_at > 0 && delivered_ == next_stall_ && !stalled_) {
       if (stall_until_ == 0) stall_until_ = monotonic_now_ns() + options_.stall_for_ms * 1'000'000;
       if (!wait_until(std::min(deadline, stall_until_))) return interrupted();
       if (monotonic_now_ns() < stall_until_) {
         return make_error(Errc::kTimeout, fmt::format("replay:{}: stalled (simulated)", path_));
       }
       stalled_ = true;
+      if (options_.stall_every > 0) {  // the next one: armed again
+        next_stall_ += static_cast<std::uint64_t>(options_.stall_every);
+        stall_until_ = 0;
+        stalled_ = false;
+      }
     }
     if (!has_pending_) {
       auto more = decoder_->next(pending_);
@@ -199,6 +204,7 @@ class ReplaySource final : public Source {
   BufferPool pool_;
   std::uint64_t delivered_ = 0;
   TimestampNs next_due_ = 0;
+  std::uint64_t next_stall_;  // the frame number before which the next stall comes
   TimestampNs stall_until_ = 0;
   bool stalled_ = false;
   std::mutex mutex_;
@@ -217,19 +223,27 @@ Result<std::unique_ptr<Source>> open_replay_source(const Spec& spec, ReplayOptio
   auto realtime = spec.flag("realtime", options.realtime);
   auto stall_at = spec.integer("stall_at", options.stall_at);
   auto stall_for = spec.integer("stall_for", options.stall_for_ms);
+  auto stall_every = spec.integer("stall_every", options.stall_every);
   for (const auto* r : {&loop, &realtime}) if (!*r) return r->error();
-  for (const auto* r : {&stall_at, &stall_for}) if (!*r) return r->error();
+  for (const auto* r : {&stall_at, &stall_for, &stall_every}) if (!*r) return r->error();
   for (const auto& [key, value] : spec.options) {
-    if (key != "loop" && key != "realtime" && key != "stall_at" && key != "stall_for") {
+    if (key != "loop" && key != "realtime" && key != "stall_at" && key != "stall_for" &&
+        key != "stall_every") {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("'{}': unknown replay option '{}'; known: loop, realtime, "
-                                    "stall_at, stall_for", spec.str(), key));
+                                    "stall_at, stall_for, stall_every", spec.str(), key));
     }
+  }
+  if (*stall_every < 0) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("'{}': stall_every must be 0 (once) or a number of frames",
+                                  spec.str()));
   }
   options.loop = *loop;
   options.realtime = *realtime;
   options.stall_at = *stall_at;
   options.stall_for_ms = *stall_for;
+  options.stall_every = *stall_every;
 
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);

@@ -16,6 +16,9 @@ struct ReplayOptions {
   /// stalled camera, for fault tests and demos). 0 = never.
   long stall_at = 0;
   long stall_for_ms = 0;
+  /// stall_every=N: the stall repeats every N frames after frame stall_at (a camera that
+  /// stalls again and again, for soak runs). 0 = once.
+  long stall_every = 0;
 };
 
 /// \brief Opens a recording as a camera stand-in: a video file (decoded by FFmpeg), a y4m

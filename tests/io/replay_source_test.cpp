@@ -79,6 +79,30 @@ TEST(ReplaySource, SimulatedStallTimesOutThenResumes) {
   EXPECT_EQ(resumed->sequence(), 2u);
 }
 
+TEST(ReplaySource, StallEveryRepeatsTheStall) {
+  auto src = open_ok("replay:" + test::data_path("carphone.mp4").string() +
+                     "?loop=1&stall_at=2&stall_for=100&stall_every=3");
+  ASSERT_TRUE(src);
+  // Frames 0 and 1, a stall, 2..4, a stall, 5..7, a stall: every 3 frames after frame 2.
+  std::vector<std::uint64_t> after_stall;
+  bool stalled = false;
+  for (int i = 0; i < 200 && after_stall.size() < 3; ++i) {
+    auto f = src->read(milliseconds(20));
+    if (!f) {
+      ASSERT_EQ(f.error().code, Errc::kTimeout) << f.error().message;
+      stalled = true;
+      continue;
+    }
+    if (stalled) after_stall.push_back(f->sequence());
+    stalled = false;
+  }
+  EXPECT_EQ(after_stall, (std::vector<std::uint64_t>{2, 5, 8}));
+  auto bad = open_source("replay:" + test::data_path("carphone.mp4").string() +
+                         "?stall_at=2&stall_for=100&stall_every=-1", {});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("stall_every"), std::string::npos);
+}
+
 TEST(ReplaySource, InterruptWakesABlockedRead) {
   auto src = open_ok("replay:" + test::data_path("carphone.mp4").string() +
                      "?stall_at=1&stall_for=60000");
