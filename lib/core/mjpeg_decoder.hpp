@@ -26,6 +26,10 @@ class MjpegDecoder {
   Result<void> decode(std::span<const std::uint8_t> jpeg, cv::Mat& bgr);
 
  private:
+  /// A new decompressor after an error: libjpeg-turbo 2.1 leaves the old one failing every
+  /// later frame with the same error (one bad frame from the camera would be the last good).
+  void reset();
+
   void* handle_ = nullptr;  // tjhandle
 };
 
