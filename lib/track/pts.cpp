@@ -1,5 +1,7 @@
 #include "track/pts.hpp"
 
+#include <cctype>
+#include <charconv>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -7,10 +9,17 @@
 namespace guise::track {
 
 Result<Shape2D> read_pts(const std::filesystem::path& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   if (!in) {
     return make_error(Errc::kNotFound, "cannot open landmark file " + path.string());
   }
+  std::stringstream text;
+  text << in.rdbuf();
+  return parse_pts(text.str(), path.string());
+}
+
+Result<Shape2D> parse_pts(std::string_view text, const std::string& origin) {
+  std::istringstream in{std::string(text)};
   std::string line;
   int line_no = 0;
   int n_points = -1;
@@ -20,7 +29,16 @@ Result<Shape2D> read_pts(const std::filesystem::path& path) {
   while (std::getline(in, line)) {
     ++line_no;
     if (line.rfind("n_points:", 0) == 0) {
-      n_points = std::stoi(line.substr(9));
+      // Not std::stoi: it throws on "n_points: x" and on a number beyond int.
+      std::size_t b = 9;
+      while (b < line.size() && (line[b] == ' ' || line[b] == '\t')) ++b;
+      std::size_t e = line.size();
+      while (e > b && std::isspace(static_cast<unsigned char>(line[e - 1]))) --e;
+      const auto [end, ec] = std::from_chars(line.data() + b, line.data() + e, n_points);
+      if (ec != std::errc() || end != line.data() + e || b == e) {
+        return make_error(Errc::kCorrupt, origin + ":" + std::to_string(line_no) +
+                                              ": expected \"n_points: 68\", got \"" + line + "\"");
+      }
       continue;
     }
     if (line.find('{') != std::string::npos) { in_block = true; continue; }
@@ -29,11 +47,11 @@ Result<Shape2D> read_pts(const std::filesystem::path& path) {
     std::istringstream ls(line);
     float x = 0, y = 0;
     if (!(ls >> x >> y)) {
-      return make_error(Errc::kCorrupt, path.string() + ":" + std::to_string(line_no) +
+      return make_error(Errc::kCorrupt, origin + ":" + std::to_string(line_no) +
                                             ": expected \"x y\", got \"" + line + "\"");
     }
     if (count >= kNumPoints) {
-      return make_error(Errc::kCorrupt, path.string() + ":" + std::to_string(line_no) +
+      return make_error(Errc::kCorrupt, origin + ":" + std::to_string(line_no) +
                                             ": more than 68 points (not an iBUG-68 file)");
     }
     s(count, 0) = x - 1.f;  // .pts is 1-based
@@ -41,7 +59,7 @@ Result<Shape2D> read_pts(const std::filesystem::path& path) {
     ++count;
   }
   if (count != kNumPoints || (n_points != -1 && n_points != kNumPoints)) {
-    return make_error(Errc::kCorrupt, path.string() + ": has " + std::to_string(count) +
+    return make_error(Errc::kCorrupt, origin + ": has " + std::to_string(count) +
                                           " points, expected 68 (iBUG-68 layout)");
   }
   return s;

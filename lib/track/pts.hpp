@@ -1,6 +1,8 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
+#include <string_view>
 
 #include "core/result.hpp"
 #include "track/face_state.hpp"
@@ -11,6 +13,9 @@ namespace guise::track {
 /// "{", one "x y" per line, "}"). Coordinates in the file are 1-based; the result is in
 /// 0-based pixel coordinates (OpenCV's and dlib's).
 Result<Shape2D> read_pts(const std::filesystem::path& path);
+
+/// \brief Parses the text of a .pts file (as read_pts()); \p origin names it in messages.
+Result<Shape2D> parse_pts(std::string_view text, const std::string& origin);
 
 /// \brief Normalised mean error: mean point distance / outer-eye-corner distance (36-45)
 /// of \p truth.
