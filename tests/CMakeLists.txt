@@ -42,9 +42,9 @@ foreach(t ${cli_tests})
                        TIMEOUT 300)
 endforeach()
 
-# The protocol fuzzer (clang, libFuzzer, ASan+UBSan), bounded iterations.
-add_test(NAME fuzz.protocol COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_protocol_fuzz.sh)
-set_tests_properties(fuzz.protocol PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 600)
+# Fuzzers of every parser of untrusted input (clang, libFuzzer, ASan+UBSan), a fixed
+# short run each from a committed seed corpus; label `fuzz` (tests/fuzz/fuzz.cmake).
+include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.cmake)
 
 # End to end: the real v4l2loopback module in a qemu guest (tests/e2e/vm, docs/testing.md),
 # and Chromium on the host reading the daemon's y4m through its fake-capture device.
