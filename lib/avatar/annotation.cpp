@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
 
 #include "avatar/import.hpp"
 #include "avatar/matte.hpp"
@@ -195,7 +196,8 @@ bool Annotation::State::operator==(const State& o) const {
   for (int e = 0; e < 2; ++e) {
     if (pupils[e].centre != o.pupils[e].centre || pupils[e].radius != o.pupils[e].radius) return false;
   }
-  return true;
+  if (matte.data == o.matte.data) return true;
+  return matte.size() == o.matte.size() && !matte.empty() && cv::norm(matte, o.matte, cv::NORM_INF) == 0;
 }
 
 Annotation::Annotation(Avatar a, fs::path source) : avatar_(std::move(a)), own_package_(std::move(source)) {
@@ -251,11 +253,51 @@ int Annotation::nearest_eye(cv::Point2f image) const {
   return d1.dot(d1) < d0.dot(d0) ? 1 : 0;
 }
 
-Annotation::State Annotation::state() const { return {avatar_.landmarks, avatar_.pupils}; }
+Annotation::State Annotation::state() const { return {avatar_.landmarks, avatar_.pupils, avatar_.matte}; }
 
 void Annotation::restore(const State& s) {
   avatar_.landmarks = s.landmarks;
   avatar_.pupils = s.pupils;
+  avatar_.matte = s.matte;
+}
+
+void Annotation::begin_matte_stroke(bool add) {
+  if (stroke_) end_matte_stroke();
+  stroke_ = Stroke{add, false, {}, state()};
+  last_tag_.clear();
+  if (avatar_.matte.empty()) {
+    auto m = compute_matte(avatar_.image, avatar_.landmarks);
+    avatar_.matte = m ? *m : cv::Mat(avatar_.image.size(), CV_8UC1, cv::Scalar(0));
+  } else {
+    avatar_.matte = avatar_.matte.clone();  // the recorded state keeps the old one
+  }
+}
+
+void Annotation::paint_matte(cv::Point2f image, float radius) {
+  if (!stroke_) return;
+  constexpr int kBits = 4;
+  constexpr float kOne = 1 << kBits;
+  const cv::Scalar v(stroke_->add ? 255 : 0);
+  const float r = std::max(0.5f, radius);
+  const cv::Point c(cvRound(image.x * kOne), cvRound(image.y * kOne));
+  cv::circle(avatar_.matte, c, cvRound(r * kOne), v, cv::FILLED, cv::LINE_AA, kBits);
+  if (stroke_->has_last) {
+    const cv::Point l(cvRound(stroke_->last.x * kOne), cvRound(stroke_->last.y * kOne));
+    cv::line(avatar_.matte, l, c, v, std::max(1, cvRound(2 * r)), cv::LINE_AA, kBits);
+  }
+  stroke_->last = image;
+  stroke_->has_last = true;
+}
+
+void Annotation::end_matte_stroke() {
+  if (!stroke_) return;
+  const State before = stroke_->before;
+  stroke_.reset();
+  if (state() == before) return;
+  const State after = state();
+  restore(before);
+  record("");
+  restore(after);
 }
 
 void Annotation::record(const std::string& tag) {

@@ -133,6 +133,17 @@ class Annotation {
   /// changes of the same eye merge into one undo step.
   void set_pupil_radius(int eye, float radius);
 
+  /// \brief Matte brush: starts a stroke that adds to (\p add) or removes from the
+  /// foreground matte (Avatar::matte); one undo step per stroke. An avatar without a matte
+  /// gets one computed first (compute_matte()).
+  void begin_matte_stroke(bool add);
+  /// \brief Paints a disc of \p radius image pixels at \p image, joined to the stroke's
+  /// previous disc.
+  void paint_matte(cv::Point2f image, float radius);
+  /// \brief Ends the stroke (one that changed nothing leaves no undo step).
+  void end_matte_stroke();
+  bool painting() const { return stroke_.has_value(); }
+
   bool can_undo() const { return !undo_.empty(); }
   bool can_redo() const { return !redo_.empty(); }
   bool undo();
@@ -165,7 +176,16 @@ class Annotation {
   struct State {
     Landmarks landmarks;
     std::array<Pupil, 2> pupils;
+    // Shared with avatar_.matte until a stroke starts, which paints on a copy: a recorded
+    // state's matte is never painted over.
+    cv::Mat matte;
     bool operator==(const State& o) const;
+  };
+  struct Stroke {
+    bool add = true;
+    bool has_last = false;
+    cv::Point2f last;
+    State before;
   };
   struct Drag {
     int index = 0;
@@ -185,6 +205,7 @@ class Annotation {
   std::vector<State> undo_, redo_;
   std::string last_tag_;  // merge key of the last recorded change ("" = none)
   std::optional<Drag> drag_;
+  std::optional<Stroke> stroke_;
   State saved_;
   std::filesystem::path own_package_;
 };

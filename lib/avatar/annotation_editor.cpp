@@ -27,6 +27,9 @@ const cv::Scalar kGroupColour[kNumPointGroups] = {
     {200, 80, 255},  // mouth: pink
 };
 const cv::Scalar kPupilColour{60, 60, 255};
+// The matte brush's view: the background tinted magenta, half strength.
+const cv::Scalar kMatteTint{200, 0, 200};
+constexpr double kMatteTintAlpha = 0.5;
 const cv::Scalar kWhite{255, 255, 255};
 const cv::Scalar kBackground{40, 40, 40};
 
@@ -65,6 +68,8 @@ const std::vector<std::string>& Editor::key_help() {
       "z / y                  undo / redo (also Ctrl+Z, Ctrl+Shift+Z)",
       "+ / -  f               zoom in / out, fit the image to the window",
       "m  n                   show or hide the contour lines, all point numbers",
+      "b                      matte brush on / off: left-drag adds to the person, right-drag",
+      "                       removes, wheel: brush size (Ctrl+wheel: zoom), middle-drag: pan",
       "h                      this help",
       "q / Esc                quit (twice with unsaved changes)",
   };
@@ -116,6 +121,11 @@ bool Editor::on_resize(cv::Size window) {
 bool Editor::on_mouse_move(cv::Point2f screen) {
   const cv::Point2f last = cursor_;
   cursor_ = screen;
+  if (annotation_.painting()) {
+    annotation_.paint_matte(view_.to_image(screen), brush_radius_);
+    return true;
+  }
+  if (brush_ && !panning_) return true;  // the brush outline follows the cursor
   if (annotation_.dragging()) {
     annotation_.drag_to(view_.to_image(screen));
     return true;
@@ -133,6 +143,10 @@ bool Editor::on_mouse_move(cv::Point2f screen) {
 
 bool Editor::on_mouse_button(EditorButton button, bool press, EditorMods mods) {
   if (!press) {
+    if (annotation_.painting()) {
+      annotation_.end_matte_stroke();
+      return true;
+    }
     if (annotation_.dragging()) {
       annotation_.end_drag();
       return true;
@@ -141,6 +155,13 @@ bool Editor::on_mouse_button(EditorButton button, bool press, EditorMods mods) {
     return false;
   }
   quit_armed_ = false;
+  if (brush_ && button != EditorButton::kMiddle) {
+    const bool add = button == EditorButton::kLeft;
+    annotation_.begin_matte_stroke(add);
+    annotation_.paint_matte(view_.to_image(cursor_), brush_radius_);
+    status_ = add ? "matte: adding to the person" : "matte: removing from the person";
+    return true;
+  }
   if (button == EditorButton::kRight) {
     const int eye = annotation_.set_pupil(view_.to_image(cursor_));
     const Pupil& p = annotation_.pupil(eye);
@@ -165,6 +186,12 @@ bool Editor::on_mouse_button(EditorButton button, bool press, EditorMods mods) {
 bool Editor::on_scroll(float steps, EditorMods mods) {
   if (steps == 0) return false;
   quit_armed_ = false;
+  if (brush_ && !mods.ctrl) {
+    brush_radius_ = std::clamp(brush_radius_ * std::pow(kRadiusStep, steps), kMinBrushRadiusPx,
+                               kMaxBrushRadiusPx);
+    status_ = fmt::format("brush radius {:.1f} px", brush_radius_);
+    return true;
+  }
   const int eye = mods.ctrl ? -1 : annotation_.pupil_hit_test(cursor_, view_, options_.pick_radius_px);
   if (eye >= 0) {
     annotation_.set_pupil_radius(eye, annotation_.pupil(eye).radius * std::pow(kRadiusStep, steps));
@@ -237,6 +264,12 @@ bool Editor::on_key(EditorKey key, EditorMods mods) {
       break;
     case EditorKey::kM: show_mesh_ = !show_mesh_; break;
     case EditorKey::kN: show_numbers_ = !show_numbers_; break;
+    case EditorKey::kB:
+      if (annotation_.painting()) annotation_.end_matte_stroke();
+      brush_ = !brush_;
+      status_ = brush_ ? "matte brush: left-drag adds, right-drag removes, wheel: size; b: back to points"
+                       : "points";
+      break;
     case EditorKey::kF:
       view_ = View::fit(annotation_.image_size(), image_area(), kMaxFitZoom);
       view_fitted_ = true;
@@ -270,6 +303,21 @@ cv::Mat Editor::render() const {
   cv::warpAffine(img, out, m, window_, view_.zoom >= kNearestZoom ? cv::INTER_NEAREST : cv::INTER_LINEAR,
                  cv::BORDER_CONSTANT, kBackground);
 
+  const cv::Mat& matte = annotation_.avatar().matte;
+  if (brush_ && !matte.empty()) {
+    // The background (matte 0) tinted, the person (255) as it is; the brush's outline.
+    cv::Mat a;
+    cv::warpAffine(matte, a, m, window_, view_.zoom >= kNearestZoom ? cv::INTER_NEAREST : cv::INTER_LINEAR,
+                   cv::BORDER_CONSTANT, cv::Scalar(255));
+    cv::Mat tint(window_, CV_8UC3, kMatteTint), w, inv;
+    cv::cvtColor(255 - a, inv, cv::COLOR_GRAY2BGR);
+    inv.convertTo(w, CV_32FC3, kMatteTintAlpha / 255.0);
+    cv::Mat o, t;
+    out.convertTo(o, CV_32FC3);
+    tint.convertTo(t, CV_32FC3);
+    cv::Mat blended = o.mul(cv::Scalar::all(1.0) - w) + t.mul(w);
+    blended.convertTo(out, CV_8UC3);
+  }
   auto at = [&](int i) { return view_.to_screen(annotation_.point(i)); };
   if (show_mesh_) {
     for (const Contour& c : kContours) {
@@ -311,6 +359,10 @@ cv::Mat Editor::render() const {
     const int k = static_cast<int>(3 * kSubpixel);
     cv::line(out, c - cv::Point(k, 0), c + cv::Point(k, 0), kPupilColour, 1, cv::LINE_AA, kSubpixelBits);
     cv::line(out, c - cv::Point(0, k), c + cv::Point(0, k), kPupilColour, 1, cv::LINE_AA, kSubpixelBits);
+  }
+  if (brush_ && cursor_.x >= 0) {
+    cv::circle(out, fixed(cursor_), std::max(1, static_cast<int>(brush_radius_ * view_.zoom * kSubpixel)),
+               kWhite, 1, cv::LINE_AA, kSubpixelBits);
   }
   const int bar_y = window_.height - kStatusBarPx;
   cv::rectangle(out, cv::Rect(0, bar_y, window_.width, kStatusBarPx), {20, 20, 20}, cv::FILLED);

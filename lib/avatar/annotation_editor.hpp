@@ -12,7 +12,7 @@ namespace guise::avatar {
 
 /// \brief The keys the annotation window reacts to (toolkit-neutral).
 enum class EditorKey {
-  kOther, kS, kQ, kEscape, kZ, kY, kH, kM, kN, kF, kTab, kPlus, kMinus,
+  kOther, kS, kQ, kEscape, kZ, kY, kH, kM, kN, kF, kB, kTab, kPlus, kMinus,
   kLeft, kRight, kUp, kDown,
 };
 
@@ -73,6 +73,9 @@ class Editor {
   int selected() const { return selected_; }
   int hovered() const { return hovered_; }
   bool help_shown() const { return show_help_; }
+  /// \brief Whether the matte brush is on ('b'), and its radius in image pixels.
+  bool brush() const { return brush_; }
+  float brush_radius() const { return brush_radius_; }
 
   /// \brief The mouse and key bindings, one per line (the help overlay and --help).
   static const std::vector<std::string>& key_help();
@@ -83,6 +86,10 @@ class Editor {
   /// \brief Arrow-key nudge in image pixels (with Ctrl: kNudgeLargePx).
   static constexpr float kNudgePx = 1.f;
   static constexpr float kNudgeLargePx = 10.f;
+  /// \brief The matte brush's starting radius and its bounds, image pixels.
+  static constexpr float kBrushRadiusPx = 8.f;
+  static constexpr float kMinBrushRadiusPx = 1.f;
+  static constexpr float kMaxBrushRadiusPx = 400.f;
 
  private:
   cv::Size image_area() const;
@@ -104,6 +111,8 @@ class Editor {
   bool show_help_ = false;
   bool show_mesh_ = true;
   bool show_numbers_ = false;
+  bool brush_ = false;
+  float brush_radius_ = kBrushRadiusPx;
   std::string status_;
   std::vector<std::string> messages_;
 };

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "avatar/annotation.hpp"
+#include "avatar/annotation_editor.hpp"
 #include "avatar/import.hpp"
 #include "avatar/load.hpp"
 #include "avatar/package.hpp"
@@ -388,6 +389,62 @@ TEST(Matte, HandAnnotationIsSavedWithAMatte) {
   ASSERT_EQ(file.type(), CV_8UC1);
   EXPECT_GE(iou(file >= 128, cartoon->matte >= 128), kMinIoU);
   EXPECT_EQ(cv::norm(a->avatar().matte, file, cv::NORM_INF), 0);
+  fs::remove_all(dir);
+}
+
+TEST(Matte, BrushInTheAnnotationWindowAddsAndRemovesWithUndo) {
+  auto cartoon = make_builtin_avatar("cartoon", 256);
+  ASSERT_TRUE(cartoon.ok());
+  auto a = Annotation::create(*cartoon);
+  ASSERT_TRUE(a.ok());
+  const fs::path dir = test::temp_dir("matte-brush");
+  EditorOptions eo;
+  eo.target = dir / "toon";
+  Editor ed(std::move(*a), eo, cv::Size(512, 512 + Editor::kStatusBarPx));
+  const cv::Mat before = ed.annotation().avatar().matte.clone();
+  const cv::Point2f corner(20, 20), nose(ed.annotation().point(30));
+  ASSERT_EQ(before.at<uchar>(cv::Point(corner)), 0);
+  ASSERT_EQ(before.at<uchar>(cv::Point(nose)), 255);
+  EXPECT_TRUE(ed.on_key(EditorKey::kB, {}));
+  ASSERT_TRUE(ed.brush());
+  // Left-drag in the background corner: added to the person, one undo step.
+  ed.on_mouse_move(ed.view().to_screen(corner));
+  ed.on_mouse_button(EditorButton::kLeft, true, {});
+  ed.on_mouse_move(ed.view().to_screen(corner + cv::Point2f(10, 0)));
+  ed.on_mouse_button(EditorButton::kLeft, false, {});
+  const cv::Mat& m = ed.annotation().avatar().matte;
+  EXPECT_EQ(m.at<uchar>(cv::Point(corner)), 255);
+  EXPECT_EQ(m.at<uchar>(cv::Point(corner + cv::Point2f(10, 0))), 255);
+  EXPECT_EQ(m.at<uchar>(cv::Point(corner + cv::Point2f(0, 40))), 0) << "only under the brush";
+  EXPECT_TRUE(ed.annotation().dirty());
+  // Right-drag on the nose: removed.
+  ed.on_mouse_move(ed.view().to_screen(nose));
+  ed.on_mouse_button(EditorButton::kRight, true, {});
+  ed.on_mouse_button(EditorButton::kRight, false, {});
+  EXPECT_EQ(ed.annotation().avatar().matte.at<uchar>(cv::Point(nose)), 0);
+  // The wheel sizes the brush (not the zoom).
+  const float zoom = ed.view().zoom;
+  ed.on_scroll(2, {});
+  EXPECT_GT(ed.brush_radius(), Editor::kBrushRadiusPx);
+  EXPECT_EQ(ed.view().zoom, zoom);
+  // The window shows the background tinted.
+  const cv::Mat shown = ed.render();
+  EXPECT_EQ(shown.size(), cv::Size(512, 512 + Editor::kStatusBarPx));
+  // Undo both strokes: the matte as it was; redo one.
+  EXPECT_TRUE(ed.on_key(EditorKey::kZ, {}));
+  EXPECT_EQ(ed.annotation().avatar().matte.at<uchar>(cv::Point(nose)), 255);
+  EXPECT_TRUE(ed.on_key(EditorKey::kZ, {}));
+  EXPECT_EQ(cv::norm(ed.annotation().avatar().matte, before, cv::NORM_INF), 0);
+  EXPECT_FALSE(ed.annotation().dirty());
+  EXPECT_TRUE(ed.on_key(EditorKey::kY, {}));
+  EXPECT_EQ(ed.annotation().avatar().matte.at<uchar>(cv::Point(corner)), 255);
+  // Saved with the package.
+  EXPECT_TRUE(ed.on_key(EditorKey::kS, {}));
+  const cv::Mat file = cv::imread((dir / "toon" / "matte.png").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(file.empty());
+  EXPECT_EQ(file.at<uchar>(cv::Point(corner)), 255);
+  EXPECT_EQ(file.at<uchar>(cv::Point(nose)), 255);
+  EXPECT_FALSE(ed.annotation().dirty());
   fs::remove_all(dir);
 }
 

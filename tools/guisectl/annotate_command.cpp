@@ -186,6 +186,7 @@ void on_char(GLFWwindow* w, unsigned int c) {
     case 'h': case 'H': case '?': k = EditorKey::kH; break;
     case 'm': case 'M': k = EditorKey::kM; break;
     case 'n': case 'N': k = EditorKey::kN; break;
+    case 'b': case 'B': k = EditorKey::kB; break;
     case 'f': case 'F': case '0': k = EditorKey::kF; break;
     case '+': case '=': k = EditorKey::kPlus; break;
     case '-': k = EditorKey::kMinus; break;
