@@ -32,6 +32,12 @@ if [ ${#pkgs[@]} -gt 0 ]; then
   read -ra pc_libs <<<"$(pkg-config --libs "${pkgs[@]}")"
 fi
 objdir=$out/obj
+# Other flags or sources than last time (fuzz.cmake changed): start again.
+signature="${flags[*]} ${pc_cflags[*]} ${cflags[*]} | ${sources[*]} | ${pc_libs[*]} ${libs[*]}"
+if [ "$(cat "$out/flags" 2>/dev/null)" != "$signature" ]; then
+  rm -rf "$objdir" "$bin"
+  printf '%s' "$signature" >"$out/flags"
+fi
 mkdir -p "$objdir"
 stale() {  # stale OBJECT: missing, or older than one of its prerequisites
   [ -f "$1" ] && [ -f "$1.d" ] || return 0
