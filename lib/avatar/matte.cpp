@@ -63,6 +63,7 @@ constexpr int kMinBackgroundSamples = 400;
 // the clothes, glints, shadows in the hair); bigger ones (between an arm and the body)
 // are left as background.
 constexpr float kMaxHoleFraction = 0.75f;
+constexpr int kThinGapPx = 5;  // work pixels
 // A photo whose channels differ by less than this everywhere (grey levels) is grey.
 constexpr int kGreyTolerance = 4;
 
@@ -284,6 +285,10 @@ cv::Mat clean(const cv::Mat& fg, const cv::Mat& sure, float face_area) {
   const cv::Mat k = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
   cv::morphologyEx(m, m, cv::MORPH_OPEN, k);
   cv::morphologyEx(m, m, cv::MORPH_CLOSE, k);
+  // Thin strips of "background" inside the person (a white strap across a suit against a
+  // white wall) are closed; kThinGapPx wide at most.
+  const cv::Mat thin = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kThinGapPx + 1, 2 * kThinGapPx + 1));
+  cv::morphologyEx(m, m, cv::MORPH_CLOSE, thin, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
   m |= sure;
   cv::Mat lab;
   const int n = cv::connectedComponents(m, lab, 8, CV_32S);

@@ -32,8 +32,8 @@ constexpr double kMaxSeconds512 = 2.0;
 // rows (the collar ring on the crop's right side is partly lost to the grey wall).
 constexpr double kMinBorderKept = 0.7;
 
-// The astronaut photo itself, above the held helmet (measured 0.874).
-constexpr double kMinPhotoIoU = 0.85;
+// The astronaut photo itself, above the held helmet (measured 0.89).
+constexpr double kMinPhotoIoU = 0.87;
 
 // Composites below the targets above, held to the floor measured (rounded down) so that
 // they do not get worse, with what goes wrong.
