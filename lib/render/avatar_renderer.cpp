@@ -280,8 +280,12 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   }
 
   cv::Mat framed = compose_framed(src, matte, m_src, options_.output, *mesh, background);
+  // A drawing keeps its hard-edged mouth (its style); a photo's fades in under the lips.
+  OralCavityOptions oral = options_.oral;
+  if (is_drawing(src)) oral.feather = 0;
 
   // Commit: nothing below refuses the avatar.
+  oral_ = oral;
   framing_ = m;
   framed_ = framed;
   texture_ = framed.clone();
@@ -419,12 +423,12 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
   }
   last_out_ = px.data;
   gaze_.paint(px, input.target, input.pupil_rel, input.eye_openness);
-  paint_synthetic_mouth(px, input.target, interior_colour_, input.mouth_openness, mouth_scratch_);
+  paint_synthetic_mouth(px, input.target, interior_colour_, input.mouth_openness, oral_.feather,
+                        mouth_scratch_);
   if (options_.mouth == MouthMode::kUser && oral != nullptr && oral->camera != nullptr) {
     // A camera frame that cannot be used leaves the synthetic interior in place.
     auto r = composite_oral_cavity(out, *oral->camera, oral->user_points, input.target,
-                                   oral->confidence, interior_colour_, options_.oral,
-                                   mouth_scratch_);
+                                   oral->confidence, interior_colour_, oral_, mouth_scratch_);
     last_user_mouth_ = r.ok() && *r;
   }
   return {};

@@ -167,6 +167,7 @@ class AvatarRenderer {
   CpuWarper cpu_;
   GazeSynth gaze_;
   MouthScratch mouth_scratch_;
+  OralCavityOptions oral_;  // options_.oral as fitted to the current avatar
   Mesh mesh_;
   cv::Mat framing_;
   cv::Mat framed_;   // the framed avatar image (the neutral frame)

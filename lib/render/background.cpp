@@ -35,6 +35,8 @@ constexpr double kEdgeFeather = 0.04;
 // What touches the image's border (shoulders cut by the photo's bottom edge) is kept in
 // the backdrop over this fraction of the image's longer side, so the backdrop continues it.
 constexpr double kBorderBand = 0.04;
+// A border within this many levels of one colour is flat (the built-ins' drawn ground).
+constexpr int kFlatBorder = 2;
 // Pixels of the image an output pixel may sample past its edge and still count as
 // covered: the framing transforms map pixel edges, not centres, so the last output pixel
 // may sample up to one image pixel beyond the last centre (a replicated pixel, no streak).
@@ -110,6 +112,24 @@ cv::Rect2d photo_rect(cv::Size image, const cv::Matx23d& m) {
                       m(1, 0) * (image.width - 0.5) + m(1, 1) * (image.height - 0.5) + m(1, 2));
   return cv::Rect2d(cv::Point2d(std::min(a.x, b.x), std::min(a.y, b.y)),
                     cv::Point2d(std::max(a.x, b.x), std::max(a.y, b.y)));
+}
+
+bool flat_ground(const cv::Mat& image) {
+  if (image.empty() || image.type() != CV_8UC3) return false;
+  const cv::Vec3b ref = image.at<cv::Vec3b>(0, 0);
+  auto near = [&](const cv::Vec3b& p) {
+    for (int c = 0; c < 3; ++c) {
+      if (std::abs(p[c] - ref[c]) > kFlatBorder) return false;
+    }
+    return true;
+  };
+  for (int x = 0; x < image.cols; ++x) {
+    if (!near(image.at<cv::Vec3b>(0, x)) || !near(image.at<cv::Vec3b>(image.rows - 1, x))) return false;
+  }
+  for (int y = 0; y < image.rows; ++y) {
+    if (!near(image.at<cv::Vec3b>(y, 0)) || !near(image.at<cv::Vec3b>(y, image.cols - 1))) return false;
+  }
+  return true;
 }
 
 double smoothstep(double t) {
@@ -298,6 +318,8 @@ Background avatar_background(const avatar::Avatar& a) {
   return b;
 }
 
+bool is_drawing(const cv::Mat& image) { return flat_ground(image); }
+
 bool covers_output(cv::Size image_size, const cv::Mat& to_output, cv::Size output) {
   cv::Matx23d inv;
   cv::invertAffineTransform(cv::Matx23d(to_output.ptr<double>()), inv);
@@ -322,12 +344,13 @@ cv::Mat compose_framed(const cv::Mat& image, const cv::Mat& matte, const cv::Mat
   const bool covered = covers_output(image.size(), to_output, output);
   cv::Mat framed;
   // An enlarged photo is interpolated bicubically: bilinear ramps between its pixels read
-  // as smeared, a small photo shown large looks sharper this way.
-  const bool enlarged = std::abs(m(0, 0)) > 1 || std::abs(m(1, 1)) > 1;
+  // as smeared, a small photo shown large looks sharper this way. (Drawings on a flat
+  // ground keep the bilinear warp they were tuned with.)
+  const bool enlarged = (std::abs(m(0, 0)) > 1 || std::abs(m(1, 1)) > 1) && !flat_ground(image);
   cv::warpAffine(image, framed, to_output, output, enlarged ? cv::INTER_CUBIC : cv::INTER_LINEAR,
                  cv::BORDER_REPLICATE);
   using avatar::BackgroundMode;
-  if (background.mode == BackgroundMode::kKeep && covered) return framed;
+  if (background.mode == BackgroundMode::kKeep && (covered || flat_ground(image))) return framed;
 
   // What shows behind: the backdrop, a colour or an image, whole-frame.
   cv::Mat behind;

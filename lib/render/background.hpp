@@ -45,6 +45,11 @@ Background avatar_background(const avatar::Avatar& avatar);
 cv::Mat compose_framed(const cv::Mat& image, const cv::Mat& matte, const cv::Mat& to_output,
                        cv::Size output, const Mesh& mesh, const Background& background);
 
+/// \brief Whether \p image (BGR 8 bit) is a drawing on a flat ground: every border pixel
+/// within 2 levels of one colour. Such an image extends as that colour (its border is
+/// replicated: no smear), and keeps its drawn, hard-edged mouth.
+bool is_drawing(const cv::Mat& image);
+
 /// \brief Whether \p image_size mapped by \p to_output covers every pixel of \p output.
 bool covers_output(cv::Size image_size, const cv::Mat& to_output, cv::Size output);
 

@@ -39,9 +39,7 @@ void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::
   for (int k = 0; k < 8; ++k) out[k] = pt(p, 60 + k) - cv::Point2f(origin);
 }
 
-// The interior fades in over this fraction of the inner mouth's width from the lip line
-// (at least kMinFeatherPx): the lips seem to close over it, no polygon edge shows.
-constexpr float kFeather = 0.08f;
+// A feathered interior fades in over at least this many pixels.
 constexpr float kMinFeatherPx = 1.5f;
 
 // Distance from (x, y) to the nearest edge of \p poly (pixel centres, box coordinates).
@@ -58,10 +56,11 @@ float edge_distance(const std::array<cv::Point2f, 8>& poly, float x, float y) {
   return std::sqrt(best);
 }
 
-// Feather width for the mouth \p poly.
-float feather_px(const std::array<cv::Point2f, 8>& poly) {
+// Feather width for the mouth \p poly, \p fraction of its width; 0 for none.
+float feather_px(const std::array<cv::Point2f, 8>& poly, float fraction) {
+  if (!(fraction > 0)) return 0.f;
   const cv::Point2f w = poly[4] - poly[0];  // the inner corners, 64 - 60
-  return std::max(kMinFeatherPx, kFeather * std::hypot(w.x, w.y));
+  return std::max(kMinFeatherPx, fraction * std::hypot(w.x, w.y));
 }
 
 // How much of the interior shows at (x, y): its polygon coverage \p mask_value, fading in
@@ -69,6 +68,7 @@ float feather_px(const std::array<cv::Point2f, 8>& poly) {
 float feathered(uchar mask_value, const std::array<cv::Point2f, 8>& poly, float feather, int x,
                 int y) {
   if (!mask_value) return 0.f;
+  if (feather <= 0.f) return mask_value * (1.f / 255);
   const float d = edge_distance(poly, static_cast<float>(x), static_cast<float>(y));
   const float t = std::clamp(d / feather, 0.f, 1.f);
   return mask_value * (1.f / 255) * t * t * (3 - 2 * t);
@@ -177,7 +177,7 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
                            static_cast<float>(tone[1] - tone_luma),
                            static_cast<float>(tone[2] - tone_luma)};
   const float inv_tone_luma = static_cast<float>(1.0 / tone_luma);
-  const float feather = feather_px(poly);
+  const float feather = feather_px(poly, options.feather);
   cv::Mat dst = dst_all(box);
   for (int y = 0; y < box.height; ++y) {
     const auto* id = ids.ptr<std::uint16_t>(y);
@@ -198,7 +198,7 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
 }
 
 void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
-                           float mouth_openness, MouthScratch& scratch) {
+                           float mouth_openness, float feather_fraction, MouthScratch& scratch) {
   if (!inner_finite(target) || inner_mouth_area(target) < 1.f) return;
   const cv::Rect box = inner_box(target, out.size());
   if (box.empty()) return;
@@ -211,7 +211,7 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
   const float open = std::clamp(std::isfinite(mouth_openness) ? mouth_openness : 0.f, 0.f, 1.f);
   const float cy = 0.5f * (target(62, 1) + target(66, 1)) - static_cast<float>(box.y);
   const float half = std::max(1.f, 0.5f * std::abs(target(66, 1) - target(62, 1)));
-  const float feather = feather_px(poly);
+  const float feather = feather_px(poly, feather_fraction);
   cv::Mat dst = out(box);
   for (int y = 0; y < box.height; ++y) {
     const uchar* mk = mask.ptr<uchar>(y);

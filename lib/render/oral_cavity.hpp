@@ -21,6 +21,10 @@ std::optional<MouthMode> parse_mouth_mode(std::string_view name);
 struct OralCavityOptions {
   float min_confidence = 0.7f;  ///< below this tracker confidence nothing is copied
   float min_area_px = 4.0f;     ///< inner-lip polygons smaller than this (px^2) count as closed
+  /// The interior fades in over this fraction of the inner mouth's width from the lip line
+  /// (at least 1.5 px), so the lips seem to close over it; 0: a hard edge (the renderer
+  /// uses 0 for drawings, whose style it is, and this for photos).
+  float feather = 0.08f;
 };
 
 /// \brief Scratch images of the mouth compositing; grow-only, so steady state allocates
@@ -55,7 +59,7 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
 /// darkening towards the middle as \p mouth_openness (0 closed .. 1 wide open) grows, its
 /// edge fading in under the lips. No camera pixel is involved. \p out is BGR.
 void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
-                           float mouth_openness, MouthScratch& scratch);
+                           float mouth_openness, float feather, MouthScratch& scratch);
 
 /// \brief A face's mouth opening for RenderInput::mouth_openness: the inner-lip gap
 /// (62-66) over half the inner mouth width (60-64), clamped to 0..1. 0 for NaN input.

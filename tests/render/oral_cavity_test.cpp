@@ -160,6 +160,12 @@ TEST(OralCavity, TheMouthTakesTheAvatarsColoursAndFadesInUnderTheLips) {
   static avatar::Avatar grey = avatar::make_builtin_avatar("mask", 512).value();
   cv::cvtColor(grey.image, grey.image, cv::COLOR_BGR2GRAY);
   cv::cvtColor(grey.image, grey.image, cv::COLOR_GRAY2BGR);
+  // A photo, not a drawing on a flat ground (drawings keep their hard-edged mouth).
+  for (int x = 0; x < grey.image.cols; ++x) {
+    grey.image.at<cv::Vec3b>(0, x) = cv::Vec3b::all(static_cast<uchar>(x % 200));
+  }
+  ASSERT_FALSE(is_drawing(grey.image));
+  ASSERT_TRUE(is_drawing(mask_avatar().image));
   RenderOptions o;
   o.backend = Backend::kCpu;
   o.mouth = MouthMode::kUser;
