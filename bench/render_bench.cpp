@@ -8,9 +8,14 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <optional>
+#include <string>
 #include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
+#include "avatar/import.hpp"
+#include "track/aligner.hpp"
 #include "core/pixel_format.hpp"
 #include "render/avatar_renderer.hpp"
 #include "render/gles_warper.hpp"
@@ -113,8 +118,27 @@ void BM_RenderGlesPlusShaderYuyv(benchmark::State& s) {
   run(s, Backend::kGles, Convert::kCached, false, YuyvConversion::kShader);
 }
 
+// The colour photo avatar (Debian python3-skimage's astronaut.png, scripts/fetch-data),
+// imported as `guisectl avatar import` does: annotation and foreground matte.
+const avatar::Avatar* astronaut() {
+  static const std::optional<avatar::Avatar> a = []() -> std::optional<avatar::Avatar> {
+    const char* cache = std::getenv("GUISE_CACHE");
+    const std::filesystem::path dir =
+        cache && *cache ? std::filesystem::path(cache)
+                        : std::filesystem::path(std::getenv("HOME") ? std::getenv("HOME") : "/root") /
+                              ".cache/guise";
+    auto aligner = track::Aligner::load();
+    if (!aligner) return std::nullopt;
+    auto av = avatar::import_avatar(dir / "data/skimage/astronaut.png", {}, **aligner);
+    if (!av) return std::nullopt;
+    return std::move(*av);
+  }();
+  return a ? &*a : nullptr;
+}
+
 // The figure: eq. 12 + head pose (the transfer), render, YUYV, CPU renderer.
-void transfer_render_yuyv(benchmark::State& state, bool texture) {
+void transfer_render_yuyv(benchmark::State& state, bool texture, const avatar::Avatar* photo = nullptr,
+                          const char* background = "auto") {
   cv::setNumThreads(1);
   auto model = track::load_shape_model(std::string(GUISE_SOURCE_DIR) + "/models/shape_model.txt");
   if (!model) {
@@ -125,9 +149,14 @@ void transfer_render_yuyv(benchmark::State& state, bool texture) {
   o.output = kOutput;
   o.backend = Backend::kCpu;
   if (texture) o.texture = texture_basis();
+  o.background_override = parse_background(background).value();
   auto r = AvatarRenderer::create(o).value();
-  static const avatar::Avatar a = avatar::make_builtin_avatar("mask", 512).value();
-  (void)r->set_avatar(a);
+  static const avatar::Avatar mask = avatar::make_builtin_avatar("mask", 512).value();
+  const avatar::Avatar& a = photo ? *photo : mask;
+  if (auto s = r->set_avatar(a); !s) {
+    state.SkipWithError(s.error().message.c_str());
+    return;
+  }
   transfer::Transfer t(*model);
   (void)t.register_avatar(a);
   // A user face: the model mean seen frontally, then two expressive, turned frames.
@@ -161,9 +190,40 @@ void transfer_render_yuyv(benchmark::State& state, bool texture) {
     r->convert_yuyv(out, yuyv);
     benchmark::DoNotOptimize(yuyv.data());
   }
-  state.SetLabel(texture ? "cpu, texture basis" : "cpu");
+  state.SetLabel(std::string(texture ? "cpu, texture basis" : "cpu") + ", " + a.name + ", " +
+                 background);
 }
 void BM_TransferRenderYuyv(benchmark::State& s) { transfer_render_yuyv(s, false); }
+// A photo on its backdrop (blur) and on a flat colour: the backdrop is made once per
+// avatar, so the per-frame cost is the mask's.
+void BM_TransferRenderYuyvPhotoBlur(benchmark::State& s) {
+  if (!astronaut()) return s.SkipWithError("astronaut.png missing or not annotated: scripts/fetch-data");
+  transfer_render_yuyv(s, false, astronaut(), "blur");
+}
+void BM_TransferRenderYuyvPhotoColour(benchmark::State& s) {
+  if (!astronaut()) return s.SkipWithError("astronaut.png missing or not annotated: scripts/fetch-data");
+  transfer_render_yuyv(s, false, astronaut(), "#2a5d8f");
+}
+
+// Switching to an imported photo at 1280x720: framing, backdrop, matte, irises, mesh.
+void BM_AvatarSwitchPhoto(benchmark::State& state) {
+  cv::setNumThreads(1);
+  if (!astronaut()) return state.SkipWithError("astronaut.png missing or not annotated");
+  RenderOptions o;
+  o.output = kOutput;
+  o.backend = Backend::kCpu;
+  auto r = AvatarRenderer::create(o).value();
+  static const avatar::Avatar mask = avatar::make_builtin_avatar("mask", 512).value();
+  std::size_t k = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    (void)r->set_avatar(mask);
+    state.ResumeTiming();
+    if (auto s = r->set_avatar(*astronaut()); !s) return state.SkipWithError(s.error().message.c_str());
+    ++k;
+  }
+  state.SetLabel("astronaut, blur");
+}
 void BM_TransferRenderYuyvTexture(benchmark::State& s) { transfer_render_yuyv(s, true); }
 
 // The texture basis alone (eq. 17 at run time: the change added to the texture's face box).
@@ -268,6 +328,9 @@ BENCHMARK(BM_RenderCpuPlusYuyvCached)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderCpuTexture)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderCpuTexturePlusYuyvCached)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TransferRenderYuyv)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TransferRenderYuyvPhotoBlur)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TransferRenderYuyvPhotoColour)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AvatarSwitchPhoto)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TransferRenderYuyvTexture)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TextureSynth)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RenderGles)->Unit(benchmark::kMillisecond)->UseRealTime();

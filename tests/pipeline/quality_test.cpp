@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -86,7 +87,10 @@ Result<avatar::Avatar> astronaut_crop() {
   if (!cv::imwrite(path.string(), a->image(crop))) {
     return make_error(Errc::kIo, "cannot write " + path.string());
   }
-  return avatar::import_avatar(path, {}, *clip().aligner);
+  auto imported = avatar::import_avatar(path, {}, *clip().aligner);
+  std::error_code ec;
+  std::filesystem::remove_all(path.parent_path(), ec);
+  return imported;
 }
 
 // Targets for a colour photo with readable eyes (docs/rendering.md, "Quality").
