@@ -1,5 +1,7 @@
 #include "avatar/import.hpp"
 
+#include "avatar/image_file.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -134,6 +136,18 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
 
 Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
                              const track::Aligner& aligner) {
+  // A huge picture is refused from its header, before decoding takes gigabytes.
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(image_path, ec)) {
+    auto size = image_file_size(image_path);
+    if (size && (size->width > kMaxImageSide || size->height > kMaxImageSide)) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("{}: the image is {}x{} pixels; guise takes at most {} per "
+                                    "side: scale it down (e.g. ffmpeg -i IN -vf scale=2048:-1 "
+                                    "OUT.png)",
+                                    image_path.string(), size->width, size->height, kMaxImageSide));
+    }
+  }
   cv::Mat bgr = cv::imread(image_path.string(), cv::IMREAD_COLOR);
   if (bgr.empty()) {
     return make_error(Errc::kCorrupt,

@@ -1,5 +1,7 @@
 #include "avatar/package.hpp"
 
+#include "avatar/image_file.hpp"
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -89,18 +91,30 @@ Result<std::string> string_at(const Ctx& c, const json& obj, const char* key, bo
 
 Result<cv::Mat> read_image(const Ctx& c, const fs::path& dir, const std::string& file,
                            const std::string& path, int flags = cv::IMREAD_COLOR) {
-  if (file.empty() || fs::path(file).is_absolute() || file.find("..") != std::string::npos) {
+  if (file.empty() || fs::path(file).is_absolute() || file.find("..") != std::string::npos ||
+      file.find('\0') != std::string::npos) {
     return c.fail(path, "expected a file name inside the package folder");
   }
   const fs::path p = dir / file;
-  cv::Mat img = cv::imread(p.string(), flags);
-  if (img.empty()) {
-    return make_error(Errc::kCorrupt,
-                      fmt::format("{}: {}: cannot read image {} (missing, or not PNG/JPEG); "
-                                  "put the image in the package folder", c.origin, path,
-                                  p.string()));
+  // Through a symlink the file must still lie inside the folder.
+  std::error_code ec;
+  const fs::path real_dir = fs::weakly_canonical(dir, ec);
+  const fs::path real = fs::weakly_canonical(p, ec);
+  const fs::path rel = real.lexically_relative(real_dir);
+  if (ec || rel.empty() || *rel.begin() == "..") {
+    return c.fail(path, fmt::format("{} leads outside the package folder (a symlink?); put the "
+                                    "image itself in the folder",
+                                    file));
   }
-  return img;
+  auto img = read_image_file(p, flags, "image");
+  if (!img) {
+    return make_error(img.error().code == Errc::kInvalidArgument ? Errc::kInvalidArgument
+                                                                  : Errc::kCorrupt,
+                      fmt::format("{}: {}: cannot read the {}; put a PNG or JPEG image in the "
+                                  "package folder",
+                                  c.origin, path, img.error().message));
+  }
+  return std::move(*img);
 }
 
 std::atomic<unsigned> g_temp_counter{0};

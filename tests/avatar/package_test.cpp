@@ -6,7 +6,10 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "avatar/image_file.hpp"
+#include "avatar/import.hpp"
 #include "avatar/load.hpp"
+#include "track/aligner.hpp"
 #include "support/data.hpp"
 
 namespace guise::avatar {
@@ -162,6 +165,59 @@ TEST_F(PackageTest, UnreadableImageNamesTheFile) {
   EXPECT_NE(r.error().message.find((p / "image.png").string()), std::string::npos) << r.error().message;
   json j = good();
   j["image"] = "../../etc/passwd";
+  EXPECT_NE(load_error(j).find("/image"), std::string::npos);
+}
+
+// The header of a PNG of \p w x \p h pixels, and nothing else: enough to say its size,
+// never decoded.
+void write_png_header(const fs::path& p, std::uint32_t w, std::uint32_t h) {
+  const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  unsigned char ihdr[25] = {0, 0, 0, 13, 'I', 'H', 'D', 'R'};
+  for (int k = 0; k < 4; ++k) {
+    ihdr[8 + k] = static_cast<unsigned char>(w >> (24 - 8 * k));
+    ihdr[12 + k] = static_cast<unsigned char>(h >> (24 - 8 * k));
+  }
+  ihdr[16] = 8;  // depth
+  ihdr[17] = 2;  // colour type: RGB
+  std::ofstream out(p, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(sig), 8);
+  out.write(reinterpret_cast<const char*>(ihdr), 25);
+}
+
+// A 20000x20000 picture is refused from its header: not decoded (1.2 GB as BGR), at once.
+TEST_F(PackageTest, AHugeImageIsRefusedBeforeItIsDecoded) {
+  const fs::path p = write(good());
+  write_png_header(p / "image.png", 20000, 20000);
+  auto r = load_package(p);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("20000x20000"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("/image"), std::string::npos) << r.error().message;
+  EXPECT_EQ(image_file_size(p / "image.png").value(), cv::Size(20000, 20000));
+  auto a = import_avatar(p / "image.png", {}, *track::Aligner::load().value());
+  ASSERT_FALSE(a.ok()) << "a plain image path too";
+  EXPECT_NE(a.error().message.find("20000x20000"), std::string::npos) << a.error().message;
+}
+
+// A package's image may not leave its folder through a symlink, nor name a NUL.
+TEST_F(PackageTest, AnImageOutsideTheFolderIsRefusedThroughASymlink) {
+  json without_matte = good();
+  without_matte.erase("matte");  // write() writes the image only
+  const fs::path p = write(without_matte);
+  cv::imwrite((dir / "outside.png").string(), cartoon.image);
+  fs::remove(p / "image.png");
+  fs::create_symlink(dir / "outside.png", p / "image.png");
+  auto r = load_package(p);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("outside the package folder"), std::string::npos)
+      << r.error().message;
+  // A symlink inside the folder is fine.
+  fs::remove(p / "image.png");
+  fs::copy_file(dir / "outside.png", p / "real.png");
+  fs::create_symlink("real.png", p / "image.png");
+  auto inside = load_package(p);
+  EXPECT_TRUE(inside.ok()) << inside.error().message;
+  json j = good();
+  j["image"] = std::string("image.png\0../x", 15);
   EXPECT_NE(load_error(j).find("/image"), std::string::npos);
 }
 
