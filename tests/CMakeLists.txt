@@ -1,26 +1,40 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# guise_tests(STAGE libs...): one test binary per folder of tests/, from its *_test.cpp.
-# Tests find the source tree, the build tree and the data cache through the environment.
-# (Escaped semicolons: gtest_discover_tests would otherwise split the list and drop all
-# but the first variable.)
-set(GUISE_TEST_ENV "GUISE_SOURCE_DIR=${PROJECT_SOURCE_DIR}\\;GUISE_BUILD_DIR=${PROJECT_BINARY_DIR}")
+# Shell and e2e tests find the source tree and the build tree through the environment.
 set(GUISE_TEST_ENV_PLAIN GUISE_SOURCE_DIR=${PROJECT_SOURCE_DIR} GUISE_BUILD_DIR=${PROJECT_BINARY_DIR})
+# guise_test_binary(NAME LABEL SOURCES LIBS): one gtest program, its tests labelled LABEL.
+function(guise_test_binary name label sources libs)
+  add_executable(${name} ${sources})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_sources(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support/data.cpp)
+  target_link_libraries(${name} PRIVATE ${libs} GTest::gtest_main GTest::gmock)
+  # The trees are compiled in (the environment's GUISE_SOURCE_DIR and GUISE_BUILD_DIR
+  # still win): gtest_discover_tests writes a list-valued ENVIRONMENT as separate
+  # arguments, which shifted every property after it.
+  target_compile_definitions(${name} PRIVATE GUISE_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             GUISE_TEST_BUILD_DIR="${PROJECT_BINARY_DIR}")
+  # GTEST_SKIP() (a device or service this machine lacks) shows as "Skipped" in ctest.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+                       PROPERTIES SKIP_RETURN_CODE 77
+                                  FIXTURES_REQUIRED guise_devices LABELS ${label}
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endfunction()
+
+# guise_tests(STAGE libs...): the folder's *_test.cpp make guise_STAGE_test (label unit);
+# its *_slow_test.cpp (whole-clip quality and photo runs, ground-truth mattes) make
+# guise_STAGE_slow_test (label slow), which `scripts/test --quick` leaves out.
 function(guise_tests stage)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cpp)
-  if(NOT sources)
-    return()
+  set(slow ${sources})
+  list(FILTER slow INCLUDE REGEX "_slow_test\\.cpp$")
+  list(FILTER sources EXCLUDE REGEX "_slow_test\\.cpp$")
+  if(sources)
+    guise_test_binary(guise_${stage}_test unit "${sources}" "${ARGN}")
   endif()
-  add_executable(guise_${stage}_test ${sources})
-  target_include_directories(guise_${stage}_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_sources(guise_${stage}_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support/data.cpp)
-  target_link_libraries(guise_${stage}_test PRIVATE ${ARGN} GTest::gtest_main GTest::gmock)
-  # GTEST_SKIP() (a device or service this machine lacks) shows as "Skipped" in ctest.
-  gtest_discover_tests(guise_${stage}_test DISCOVERY_TIMEOUT 60
-                       PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV}" SKIP_RETURN_CODE 77
-                                  FIXTURES_REQUIRED guise_devices
-                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+  if(slow)
+    guise_test_binary(guise_${stage}_slow_test slow "${slow}" "${ARGN}")
+  endif()
 endfunction()
 
 guise_tests(core guise_core opencv_imgcodecs)
@@ -39,7 +53,7 @@ foreach(t ${cli_tests})
   get_filename_component(name ${t} NAME_WE)
   add_test(NAME cli.${name} COMMAND bash ${t})
   set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" SKIP_RETURN_CODE 77
-                       TIMEOUT 300)
+                       TIMEOUT 300 LABELS cli)
 endforeach()
 
 # Fuzzers of every parser of untrusted input (clang, libFuzzer, ASan+UBSan), a fixed

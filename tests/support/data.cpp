@@ -30,8 +30,14 @@ std::filesystem::path data_path(std::string_view name) {
   return p;
 }
 
-std::filesystem::path source_dir() { return env_path("GUISE_SOURCE_DIR", "."); }
-std::filesystem::path build_dir() { return env_path("GUISE_BUILD_DIR", "."); }
+#ifndef GUISE_TEST_SOURCE_DIR
+#define GUISE_TEST_SOURCE_DIR "."
+#endif
+#ifndef GUISE_TEST_BUILD_DIR
+#define GUISE_TEST_BUILD_DIR "."
+#endif
+std::filesystem::path source_dir() { return env_path("GUISE_SOURCE_DIR", GUISE_TEST_SOURCE_DIR); }
+std::filesystem::path build_dir() { return env_path("GUISE_BUILD_DIR", GUISE_TEST_BUILD_DIR); }
 
 std::filesystem::path temp_dir(std::string_view tag) {
   std::string tmpl = (std::filesystem::temp_directory_path() /
