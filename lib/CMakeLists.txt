@@ -1,4 +1,4 @@
-# One folder per pipeline stage (DESIGN.md); each builds one static library guise_<stage>
+# One folder per pipeline stage (docs/design.md); each builds one static library guise_<stage>
 # from the .cpp files in it. guise_stage(NAME [PUBLIC deps...] [PRIVATE deps...]).
 function(guise_stage name)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)

@@ -19,7 +19,7 @@ struct OutputFormat {
 /// \brief Where avatar frames go: a v4l2loopback device, a y4m file or fifo, a preview.
 ///
 /// A sink accepts only RenderedFrame: camera pixels cannot reach it by construction
-/// (DESIGN.md, the privacy invariant). write() is called from the output thread only.
+/// (docs/design.md, the privacy invariant). write() is called from the output thread only.
 class Sink {
  public:
   virtual ~Sink() = default;

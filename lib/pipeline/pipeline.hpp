@@ -42,7 +42,7 @@ struct Settings {
   float smoothing_beta = 24.f;
   /// Strength of the expression texture basis (models/texture_basis.txt), 0 = off.
   float texture_weight = 1.f;
-  /// The tracker works on a copy of the camera frame at most this wide (DESIGN.md: ~640).
+  /// The tracker works on a copy of the camera frame at most this wide (docs/design.md: ~640).
   int tracking_width = 640;
   /// Per-frame fraction of the way back to the neutral pose once the face is lost
   /// (0.2: about 90% after 10 frames, a third of a second at 30 fps).

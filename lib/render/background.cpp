@@ -146,7 +146,7 @@ cv::Mat feathered_coverage(cv::Size image, const cv::Matx23d& m, cv::Size output
   const int pad = static_cast<int>(std::ceil(3 * feather / q)) + 2;
   const cv::Size small(static_cast<int>(std::ceil(output.width / q)) + 2 * pad,
                        static_cast<int>(std::ceil(output.height / q)) + 2 * pad);
-  const cv::Rect2d r = photo_rect(image, scaled(m, q, pad) * 1.0);
+  const cv::Rect2d r = photo_rect(image, scaled(m, q, pad));
   // Inset by the feather's half, blurred by a third of it: 0 at the photo's edge.
   const double inset = 0.5 * feather / q;
   const double fx0 = pad - 0.5 + 1.0 / q, fy0 = pad - 0.5 + 1.0 / q;  // the frame's edges
@@ -346,11 +346,12 @@ cv::Mat compose_framed(const cv::Mat& image, const cv::Mat& matte, const cv::Mat
   // An enlarged photo is interpolated bicubically: bilinear ramps between its pixels read
   // as smeared, a small photo shown large looks sharper this way. (Drawings on a flat
   // ground keep the bilinear warp they were tuned with.)
-  const bool enlarged = (std::abs(m(0, 0)) > 1 || std::abs(m(1, 1)) > 1) && !flat_ground(image);
+  const bool drawing = flat_ground(image);
+  const bool enlarged = (std::abs(m(0, 0)) > 1 || std::abs(m(1, 1)) > 1) && !drawing;
   cv::warpAffine(image, framed, to_output, output, enlarged ? cv::INTER_CUBIC : cv::INTER_LINEAR,
                  cv::BORDER_REPLICATE);
   using avatar::BackgroundMode;
-  if (background.mode == BackgroundMode::kKeep && (covered || flat_ground(image))) return framed;
+  if (background.mode == BackgroundMode::kKeep && (covered || drawing)) return framed;
 
   // What shows behind: the backdrop, a colour or an image, whole-frame.
   cv::Mat behind;

@@ -32,7 +32,7 @@ TextureParams expression_measures(const avatar::Landmarks& points);
 /// \brief p of eq. 17: measures of \p points minus the measures \p neutral.
 TextureParams texture_params(const avatar::Landmarks& points, const TextureParams& neutral);
 
-/// \brief The generic texture basis of seed §VI-A: a grayscale texture change per unit of
+/// \brief The generic texture basis of §VI-A: a grayscale texture change per unit of
 /// each shape parameter (A_k of eq. 17), in a shape-normalised reference frame (a small
 /// square grid holding a neutral face) over a triangulation of the 68 points.
 ///

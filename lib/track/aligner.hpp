@@ -17,7 +17,7 @@ inline constexpr const char* kDefaultPredictorPath =
 
 /// \brief Linear relation between a fitted shape and the dlib-detector box it would
 /// come from. The predictor was trained on detector boxes, so a box for the next fit must
-/// follow that convention, not the landmarks' bounding box (NOTES.md).
+/// follow that convention, not the landmarks' bounding box.
 ///
 /// With c the landmark centroid and r the RMS distance of the landmarks from c:
 /// box centre = c + (dx, dy) * r, box side = side * r. Fitted by least squares over

@@ -32,7 +32,7 @@ Shape2D failure_reference_shape(const Shape3D& model_mean);
 bool failure_features(const cv::Mat& gray, const Shape2D& points, const Shape2D& reference,
                       FailureFeature& out, cv::Mat& scratch);
 
-/// \brief A trained linear SVM over failure_features() (seed §IV-C).
+/// \brief A trained linear SVM over failure_features() (§IV-C).
 struct FailureModel {
   Shape2D reference = Shape2D::Zero();  ///< failure_reference_shape() used in training
   FailureFeature w = FailureFeature::Zero();

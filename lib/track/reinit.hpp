@@ -5,7 +5,7 @@
 
 namespace guise::track {
 
-/// \brief Options of the NCC re-initialisation (seed §IV-B).
+/// \brief Options of the NCC re-initialisation (§IV-B).
 struct ReinitOptions {
   int template_px = 48;          ///< side of the face template at the fine level
   float min_radius = 0.35f;      ///< search radius floor, fraction of the face box side

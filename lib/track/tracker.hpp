@@ -45,7 +45,7 @@ struct TrackerOptions {
   float frame_interval_s = 1.f / 30.f;  ///< dt when timestamps are missing or not increasing
 };
 
-/// \brief The face tracker of seed §IV: NCC re-initialisation, 68-point alignment, robust
+/// \brief The face tracker of §IV: NCC re-initialisation, 68-point alignment, robust
 /// 3D pose, failure detection, pupils (eq. 19) and One-Euro smoothing.
 ///
 /// Two ways to drive it. The daemon calls track() on its processing thread every frame;

@@ -38,7 +38,7 @@ struct UserExpression {
 
 /// \brief Options of the transfer.
 struct TransferOptions {
-  /// Weight of ||R - I||^2 in eq. 9 (the seed: 0.001). 1 = generic mapping (R = I),
+  /// Weight of ||R - I||^2 in eq. 9 (the paper: 0.001). 1 = generic mapping (R = I),
   /// 0 = purely semantic (truncated SVD, eq. 14).
   float alpha = 0.001f;
   /// Fraction of the head's translation (relative to its neutral position, in face units)
@@ -58,7 +58,7 @@ struct TransferOptions {
   std::shared_ptr<const KrrSynthesis> synthesis;
 };
 
-/// \brief Expression transfer of seed §V: lifting, generic basis, mapping R, eq. 12 and
+/// \brief Expression transfer of §V: lifting, generic basis, mapping R, eq. 12 and
 /// the head pose.
 ///
 /// register_avatar() and register_user() solve what they can (either order; R is re-solved

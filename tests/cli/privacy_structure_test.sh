@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The privacy invariant, checked structurally (DESIGN.md): only lib/render may write
+# The privacy invariant, checked structurally (docs/design.md): only lib/render may write
 # rendered-frame pixels (RenderAccess grants the key), sinks take RenderedFrame only, and
 # no code mentions a way to pass the camera image through.
 . "$(dirname "$0")/lib.sh"

@@ -14,7 +14,7 @@
 namespace guise::pipeline {
 namespace {
 
-// DESIGN.md: the driver's face must not reappear in the output (NCC < 0.9).
+// docs/design.md: the driver's face must not reappear in the output (NCC < 0.9).
 constexpr double kMaxCameraSimilarity = 0.9;
 
 double ncc(const cv::Mat& a, const cv::Mat& b) {

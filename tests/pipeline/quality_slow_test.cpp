@@ -17,7 +17,7 @@ constexpr double kExact = 1e-9;
 constexpr double kIdentical = 1e-6;
 constexpr double kGreyRounding = 1e-3;  // BGR -> grey rounds each image on its own
 constexpr int kClipFrames = 120;
-// DESIGN.md's privacy invariant, as the issue measures it: the driver's face region does
+// docs/design.md's privacy invariant, as the issue measures it: the driver's face region does
 // not reappear at the same place in any output frame.
 constexpr double kMaxPrivacyNcc = 0.9;
 // Thresholds of the quality benchmark (docs/rendering.md, "Quality"). Only those guise

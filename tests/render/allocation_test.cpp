@@ -1,4 +1,4 @@
-// Steady state allocates nothing per frame (DESIGN.md): count heap allocations made by
+// Steady state allocates nothing per frame (docs/design.md): count heap allocations made by
 // render() after the first frames. Our code makes none; cv::remap creates its two block
 // buffers and touches its thread-local storage on every call (3 small allocations), which
 // no OpenCV API lets a caller provide.

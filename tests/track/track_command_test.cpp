@@ -1,4 +1,4 @@
-// guisectl track: the CSV of DESIGN.md and its errors, driving the real binary.
+// guisectl track: the CSV of docs/design.md and its errors, driving the real binary.
 #include <cstdlib>
 #include <fstream>
 #include <sstream>

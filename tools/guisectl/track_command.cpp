@@ -1,5 +1,5 @@
 // guisectl track INPUT --csv OUT: runs the face tracker over an image or a video and
-// writes one CSV row per frame (DESIGN.md, "Interfaces that stay stable").
+// writes one CSV row per frame (docs/design.md, "Interfaces that stay stable").
 #include <cstdio>
 #include <fstream>
 #include <memory>
