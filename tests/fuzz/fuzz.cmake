@@ -28,6 +28,6 @@ guise_fuzz(pts SOURCES lib/track/pts.cpp lib/core/error.cpp PKG fmt eigen3)
 guise_fuzz(mjpeg SOURCES lib/core/mjpeg_decoder.cpp lib/core/error.cpp PKG fmt libturbojpeg
            CFLAGS -I/usr/include/opencv4 LIBS -lopencv_core)
 # avatar.json (lib/avatar/package.cpp parse_package), against a small image of its own.
-guise_fuzz(avatar SOURCES lib/avatar/package.cpp lib/avatar/matte.cpp lib/core/error.cpp
+guise_fuzz(avatar SOURCES lib/avatar/package.cpp lib/avatar/image_file.cpp lib/avatar/matte.cpp lib/core/error.cpp
            PKG fmt eigen3
            CFLAGS -I/usr/include/opencv4 LIBS -lopencv_core -lopencv_imgproc -lopencv_imgcodecs)
