@@ -14,6 +14,25 @@ option(GUISE_BUILD_TESTS "Build the unit and integration tests" ON)
 option(GUISE_BUILD_BENCH "Build the Google Benchmark programs" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+option(GUISE_WERROR "Treat compiler warnings as errors (CI)" OFF)
+if(GUISE_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+# Sanitizer builds (tests/sanitize/run.sh, docs/testing.md): address,undefined or thread.
+# Every target of the tree is instrumented; a report aborts the process (no recovery), so
+# a test that trips one fails.
+set(GUISE_SANITIZE "" CACHE STRING "Sanitizers: address,undefined | thread | empty for none")
+if(GUISE_SANITIZE)
+  if(NOT GUISE_SANITIZE MATCHES "^(address,undefined|undefined,address|address|undefined|thread)$")
+    message(FATAL_ERROR "GUISE_SANITIZE='${GUISE_SANITIZE}': use address,undefined, thread, "
+                        "address or undefined (or leave it empty)")
+  endif()
+  add_compile_options(-fsanitize=${GUISE_SANITIZE} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${GUISE_SANITIZE})
+  add_compile_definitions(GUISE_SANITIZED=1)
+endif()
 
 # Every dependency is a Debian 12 package (scripts/debian-packages.txt).
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio objdetect)

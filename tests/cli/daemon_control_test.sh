@@ -28,8 +28,13 @@ ctl avatar use robot --json >"$T/use.json"
 check "avatar use robot" grep -q '"avatar": "robot"' "$T/use.json"
 check "status shows the new avatar" sh -c "\"$GUISECTL\" status --json | grep -q '\"avatar\": \"robot\"'"
 switch_ms=$(ctl status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["last_switch_ms"])')
-check "first frame with the new avatar ${switch_ms} ms after the request (<= 100)" \
-  python3 -c "import sys; sys.exit(not (0 < $switch_ms <= 100))"
+if [ -n "${GUISE_SANITIZED:-}" ]; then  # a sanitizer's slowdown: the bound is the plain build's
+  check "first frame with the new avatar ${switch_ms} ms after the request (> 0; no bound under $GUISE_SANITIZED)" \
+    python3 -c "import sys; sys.exit(not (0 < $switch_ms))"
+else
+  check "first frame with the new avatar ${switch_ms} ms after the request (<= 100)" \
+    python3 -c "import sys; sys.exit(not (0 < $switch_ms <= 100))"
+fi
 ctl avatar use nobody 2>"$T/err"
 check "unknown avatar: exit 1 (daemon error)" test $? = 1
 check "unknown avatar: the current one stays" sh -c "\"$GUISECTL\" status --json | grep -q '\"avatar\": \"robot\"'"
