@@ -1,4 +1,3 @@
-find_package(benchmark REQUIRED)
 # Each bench/*_bench.cpp is one Google Benchmark program; run them with
 # --benchmark_format=json (scripts/bench runs them all and writes JSON under build/bench/).
 file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
