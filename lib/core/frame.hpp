@@ -9,10 +9,9 @@
 
 #include <opencv2/core/mat.hpp>
 
-namespace guise {
+#include "core/clock.hpp"
 
-/// \brief Monotonic nanoseconds (CLOCK_MONOTONIC, the clock V4L2 timestamps use).
-using TimestampNs = std::int64_t;
+namespace guise {
 
 /// \brief A fixed set of equally sized BGR images, allocated once and recycled.
 ///
@@ -136,8 +135,5 @@ class CaptureAccess {
  public:
   static CaptureKey key() { return CaptureKey{}; }
 };
-
-/// \brief Monotonic clock in nanoseconds.
-TimestampNs monotonic_now_ns();
 
 }  // namespace guise

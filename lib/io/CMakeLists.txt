@@ -1,4 +1,3 @@
-find_package(OpenGL REQUIRED)
 # The preview blits with legacy GL 2.1 calls; GLFW itself only loads the context.
 set(io_private opencv_videoio opencv_imgcodecs opencv_imgproc glfw OpenGL::GL)
 if(LIBCAMERA_FOUND)

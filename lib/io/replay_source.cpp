@@ -101,8 +101,8 @@ class ReplaySource final : public Source {
         fps_(fps),
         path_(std::move(path)),
         options_(options),
-        next_stall_(static_cast<std::uint64_t>(std::max(0L, options.stall_at))),
-        pool_(pending_.cols, pending_.rows, CV_8UC3, kPoolSize) {}
+        pool_(pending_.cols, pending_.rows, CV_8UC3, kPoolSize),
+        next_stall_(static_cast<std::uint64_t>(std::max(0L, options.stall_at))) {}
 
   Result<CameraFrame> read(milliseconds timeout) override {
     const TimestampNs deadline = monotonic_now_ns() + nanoseconds(timeout).count();

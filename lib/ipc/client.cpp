@@ -9,7 +9,7 @@
 
 #include <fmt/format.h>
 
-#include "core/frame.hpp"
+#include "core/clock.hpp"
 #include "ipc/protocol.hpp"
 
 namespace guise::ipc {

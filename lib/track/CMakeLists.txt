@@ -1,4 +1,3 @@
-find_package(dlib REQUIRED)
 guise_stage(track PUBLIC guise_core opencv_core opencv_imgproc opencv_objdetect opencv_videoio
                          opencv_imgcodecs Eigen3::Eigen
             PRIVATE dlib::dlib)

@@ -27,7 +27,10 @@ check "avatar list shows the built-ins and marks the current one" grep -q '^\* m
 ctl avatar use robot --json >"$T/use.json"
 check "avatar use robot" grep -q '"avatar": "robot"' "$T/use.json"
 check "status shows the new avatar" sh -c "\"$GUISECTL\" status --json | grep -q '\"avatar\": \"robot\"'"
-switch_ms=$(ctl status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["last_switch_ms"])')
+# The switch is timed up to the first output frame with the new avatar: wait for that frame.
+switch_ms() { ctl status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["last_switch_ms"])'; }
+check "the switch reaches an output frame" wait_for 10 sh -c "test \"\$(\"$GUISECTL\" status --json | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"last_switch_ms\"] > 0)')\" = True"
+switch_ms=$(switch_ms)
 if [ -n "${GUISE_SANITIZED:-}" ]; then  # a sanitizer's slowdown: the bound is the plain build's
   check "first frame with the new avatar ${switch_ms} ms after the request (> 0; no bound under $GUISE_SANITIZED)" \
     python3 -c "import sys; sys.exit(not (0 < $switch_ms))"

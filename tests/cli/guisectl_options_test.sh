@@ -53,4 +53,21 @@ check "guisectl --version exits 0" test $? = 0
 check "guised --help exits 0" test $? = 0
 "$GUISED" --version >/dev/null
 check "guised --version exits 0" test $? = 0
+
+# The control client links the protocol only; the offline tools are guisectl-offline's.
+ldd "$GUISECTL" >"$T/ldd"
+check "guisectl loads no dlib, OpenCV, OpenGL or GLFW (ldd)" \
+  sh -c "! grep -Ei 'dlib|opencv|libGL|libEGL|glfw' '$T/ldd'"
+check "guisectl-offline is built beside guisectl" test -x "$(dirname "$GUISECTL")/guisectl-offline"
+"$GUISECTL" --log-level error replay --help >"$T/replay-help"
+check "guisectl replay reaches the offline tools (its options are listed)" grep -q -- "--framing" "$T/replay-help"
+mkdir -p "$T/lonely" && cp "$GUISECTL" "$T/lonely/guisectl"
+"$T/lonely/guisectl" track x --csv y 2>"$T/lonely-err"
+rc=$?
+if [ -x "$(grep -o '/[^ ]*guisectl-offline' "$T/lonely-err" | head -n 1)" ]; then
+  check "guisectl beside no guisectl-offline runs the installed one" test $rc -ne 0
+else
+  check "guisectl without guisectl-offline: exit 69, saying what is missing" \
+    sh -c "test $rc = 69 && grep -q 'offline tools' '$T/lonely-err'"
+fi
 finish

@@ -19,6 +19,7 @@
 #include "avatar/load.hpp"
 #include "avatar/package.hpp"
 #include "command.hpp"
+#include "offline.hpp"
 #include "track/aligner.hpp"
 
 namespace guise::cli {
@@ -348,8 +349,7 @@ void add_annotate(CLI::App& app, int& exit_code) {
   footer += "\nNeeds a graphical session (X11). Exit status: 0 quit, 64 bad argument or target "
             "exists, 65 unreadable image, 66 not found, 69 no display.\n";
   auto* cmd = app.add_subcommand(
-      "annotate", "place an avatar's 68 landmarks and pupils by hand in a window and save it "
-                  "as an avatar package (for drawings, masks, non-human faces)");
+      "annotate", std::string(offline_help("annotate")));
   cmd->add_option("input", args->input,
                   "an image (PNG, JPEG, PPM, BMP), an avatar package folder, or the name of a "
                   "user avatar to edit")

@@ -15,6 +15,11 @@ using RegisterFn = void (*)(CLI::App& app, int& exit_code);
 bool register_command(RegisterFn fn);
 const std::vector<RegisterFn>& registered_commands();
 
+/// \brief guisectl only: when the command line names an offline command (offline.hpp), runs
+/// guisectl-offline with the same arguments; \return its failure to start (never returns on
+/// success), or -1 for any other command.
+int run_offline_if_asked(int argc, char** argv);
+
 }  // namespace guise::cli
 
 /// Registers a subcommand defined in this file; one line per command file.

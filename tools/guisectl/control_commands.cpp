@@ -41,6 +41,17 @@ void print_human(const std::string& cmd, const nlohmann::json& r) {
     std::printf("input:      %llu frames, %llu dropped\n",
                 static_cast<unsigned long long>(r.value("frames_in", 0ULL)),
                 static_cast<unsigned long long>(r.value("dropped_in", 0ULL)));
+    if (r.contains("outputs") && r["outputs"].is_array()) {
+      for (const auto& o : r["outputs"]) {
+        std::string line = fmt::format("sink:       {}: {}", o.value("sink", "?"),
+                                       o.value("state", "?"));
+        if (o.contains("consumers")) line += fmt::format(", {} consumers", o.value("consumers", 0));
+        if (o.contains("format")) line += ", " + o.value("format", "");
+        line += fmt::format(", {:.1f} fps", o.value("fps", 0.0));
+        if (o.contains("dropped")) line += fmt::format(", {} dropped", o.value("dropped", 0ULL));
+        std::printf("%s\n", line.c_str());
+      }
+    }
     std::printf("latency:    %.1f ms\n", r.value("latency_ms", 0.0));
     std::printf("uptime:     %.0f s\n", r.value("uptime_s", 0.0));
     return;

@@ -1,5 +1,7 @@
 // guisectl: the command-line client of guised and the offline tools (track, replay, ...).
-// Each subcommand lives in its own file in this folder and registers itself.
+// Each subcommand lives in its own file in this folder and registers itself. The same main()
+// makes guisectl (GUISE_CONTROL_CLIENT: the control commands) and guisectl-offline (the
+// offline tools, offline.hpp).
 #include <cstdio>
 #include <exception>
 
@@ -27,6 +29,10 @@ const std::vector<RegisterFn>& registered_commands() { return registry(); }
 }  // namespace guise::cli
 
 int main(int argc, char** argv) {
+#ifdef GUISE_CONTROL_CLIENT
+  // replay, track, annotate: their own program (offline.hpp), with the same arguments.
+  if (const int rc = guise::cli::run_offline_if_asked(argc, argv); rc >= 0) return rc;
+#endif
   CLI::App app{"guisectl - control the guise virtual camera and run its offline tools"};
   app.require_subcommand(1);
   std::string log_level = "warn";

@@ -10,6 +10,7 @@
 
 #include "avatar/load.hpp"
 #include "command.hpp"
+#include "offline.hpp"
 #include "config/config.hpp"
 #include "config/value.hpp"
 #include "io/open.hpp"
@@ -110,8 +111,7 @@ int run_replay(const ReplayArgs& a) {
 
 void add_replay(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<ReplayArgs>();
-  auto* cmd = app.add_subcommand("replay", "render a recording through the whole pipeline into "
-                                           "a y4m file (one output frame per input frame)");
+  auto* cmd = app.add_subcommand("replay", std::string(offline_help("replay")));
   cmd->add_option("input", args->input, "video file, y4m file or image folder")->required();
   cmd->add_option("-a,--avatar", args->avatar, "built-in avatar name, package folder or image")
       ->capture_default_str();

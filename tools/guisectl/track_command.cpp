@@ -13,6 +13,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "command.hpp"
+#include "offline.hpp"
 #include "core/result.hpp"
 #include "track/tracker.hpp"
 
@@ -126,7 +127,7 @@ int run_track(const TrackArgs& args) {
 void register_track(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<TrackArgs>();
   CLI::App* sub = app.add_subcommand(
-      "track", "Track the face in an image or video; write landmarks and head pose as CSV");
+      "track", std::string(offline_help("track")));
   sub->add_option("INPUT", args->input, "image or video file")->required();
   sub->add_option("--csv", args->csv, "output CSV: frame,ok,x0,y0,...,x67,y67,yaw,pitch,roll")
       ->required();
