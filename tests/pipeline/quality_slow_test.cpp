@@ -192,7 +192,9 @@ void expect_builtin_follows_the_driver(const std::string& name, bool mouth = tru
   ASSERT_TRUE(av.ok());
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
-  if (mouth) EXPECT_GE(q.mouth, kMinMouth);
+  if (mouth) {
+    EXPECT_GE(q.mouth, kMinMouth);
+  }
   EXPECT_GE(q.eyes, kMinEyes);
   EXPECT_GE(q.roll, kMinRoll);
   EXPECT_GE(q.yaw, kMinYaw);

@@ -18,6 +18,9 @@ std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+// GCC 12 warns that the free() below does not match the malloc() of the *replaced* operator
+// new once both are inlined into a caller (a false positive: they are the pair defined here).
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 void* operator new(std::size_t n) {
   if (g_counting.load(std::memory_order_relaxed))
     g_allocations.fetch_add(1, std::memory_order_relaxed);
@@ -25,9 +28,7 @@ void* operator new(std::size_t n) {
   throw std::bad_alloc();
 }
 void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}  // NOLINT(mismatched-new-delete)
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace guise::render {
 namespace {
