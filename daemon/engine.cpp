@@ -391,11 +391,15 @@ void Engine::output_loop() {
             counters_.sink_errors.fetch_add(1);
             if (!s.failed) spdlog::error("{}", r.error().message);
             s.failed = true;
-          } else if (s.failed) {
-            spdlog::info("{}: writing again", s.sink->description());
-            s.failed = false;
+          } else {
+            ++s.written;
+            if (s.failed) {
+              spdlog::info("{}: writing again", s.sink->description());
+              s.failed = false;
+            }
           }
         }
+        update_sink_rates(monotonic_now_ns());
       }
       const TimestampNs now = monotonic_now_ns();
       if (switch_done && switch_requested_ns_.exchange(0) != 0) {
@@ -662,12 +666,48 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
   return {};
 }
 
+void Engine::update_sink_rates(TimestampNs now) {
+  for (SinkSlot& s : sinks_) {
+    const std::uint64_t count = s.sink->status().delivered.value_or(s.written);
+    if (s.window_start == 0) {
+      s.window_start = now;
+      s.window_count = count;
+      continue;
+    }
+    const TimestampNs span = now - s.window_start;
+    if (span < kNsPerSec) continue;
+    s.fps = static_cast<double>(count - s.window_count) * kNsPerSec / static_cast<double>(span);
+    s.window_start = now;
+    s.window_count = count;
+  }
+}
+
 nlohmann::json Engine::status_json() const {
   nlohmann::json j = stats_json();
   j["paused"] = paused_.load();
   j["camera"] = camera_ok_.load() ? "ok" : "waiting";
   j["source"] = options_.source;
   j["sinks"] = options_.sinks;
+  {
+    // Each sink: its state, its readers (when it can tell) and the rate it delivers at.
+    nlohmann::json outputs = nlohmann::json::array();
+    std::lock_guard lock(sinks_mutex_);
+    for (const SinkSlot& s : sinks_) {
+      const io::SinkStatus st = s.sink->status();
+      nlohmann::json o = {{"sink", s.sink->description()},
+                          {"state", s.ended    ? "ended"
+                                    : s.failed ? "failing"
+                                    : st.state.empty() ? "writing"
+                                                       : st.state},
+                          {"fps", s.fps},
+                          {"frames", st.delivered.value_or(s.written)}};
+      if (st.consumers >= 0) o["consumers"] = st.consumers;
+      if (st.delivered) o["dropped"] = st.dropped;
+      if (!st.format.empty()) o["format"] = st.format;
+      outputs.push_back(std::move(o));
+    }
+    j["outputs"] = std::move(outputs);
+  }
   j["renderer"] = renderer_;
   j["tracking"] = tracking_ok_.load() ? "ok" : "no face";
   j["last_switch_ms"] = last_switch_ms_.load();

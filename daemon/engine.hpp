@@ -128,10 +128,18 @@ class Engine {
     std::unique_ptr<io::Sink> sink;
     bool failed = false;  ///< its last write failed (said once)
     bool ended = false;   ///< it ended for good (the preview window was closed): not written
+    // The output thread's per-sink rate (under sinks_mutex_): frames delivered (the sink's
+    // own count, or its successful writes) over the last second.
+    std::uint64_t written = 0;
+    std::uint64_t window_count = 0;
+    TimestampNs window_start = 0;
+    double fps = 0;
   };
+  /// Updates each sink's fps once a second (output thread, under sinks_mutex_).
+  void update_sink_rates(TimestampNs now);
   /// The output thread writes under it; set_preview() holds it only to add or take out a
   /// sink it opened or closes outside it.
-  std::mutex sinks_mutex_;
+  mutable std::mutex sinks_mutex_;
   std::vector<SinkSlot> sinks_;
   std::mutex preview_mutex_;  ///< one set_preview() at a time
 

@@ -29,6 +29,7 @@
 #include "core/log.hpp"
 #include "engine.hpp"
 #include "io/devices.hpp"
+#include "io/pipewire_sink.hpp"
 
 namespace {
 
@@ -56,17 +57,32 @@ std::optional<Error> resolve_io(const config::Config& c, std::string& source,
     }
   }
   if (sinks.empty()) sinks = c.output.sinks;
-  if (sinks.empty()) {
-    if (auto dev = guise::io::find_loopback_device("guise")) {
-      sinks.push_back("v4l2:" + *dev);
-    } else {
+  if (sinks.empty()) sinks.push_back("auto");
+  // "auto": the PipeWire camera node when a PipeWire server answers, and the v4l2loopback
+  // device labelled "guise" when it is loaded; both at once, so apps find guise whichever
+  // way they look.
+  std::vector<std::string> resolved;
+  for (const auto& s : sinks) {
+    if (s != "auto") {
+      resolved.push_back(s);
+      continue;
+    }
+    const std::size_t before = resolved.size();
+    if (guise::io::pipewire_server_reachable()) resolved.push_back("pipewire");
+    if (auto dev = guise::io::find_loopback_device("guise")) resolved.push_back("v4l2:" + *dev);
+    if (resolved.size() == before) {
       return guise::make_error(
           Errc::kNotFound,
-          "no output: no v4l2loopback device labelled 'guise' is loaded (load it with "
-          "`modprobe v4l2loopback exclusive_caps=1 card_label=guise`, see docs/devices.md), "
-          "or write to a file with --sink y4m:FILE.y4m, or set [output] sinks in guise.toml");
+          fmt::format("no output: no PipeWire server answers at {}{} and no v4l2loopback "
+                      "device labelled 'guise' is loaded (load it with `modprobe v4l2loopback "
+                      "exclusive_caps=1 card_label=guise`, see docs/devices.md); start "
+                      "PipeWire, or name a sink: --sink pipewire (waits for a server), "
+                      "--sink y4m:FILE.y4m, or [output] sinks in guise.toml",
+                      guise::io::pipewire_socket_path(),
+                      guise::io::pipewire_supported() ? "" : " (built without PipeWire)"));
     }
   }
+  sinks = std::move(resolved);
   return std::nullopt;
 }
 
@@ -140,8 +156,8 @@ int main(int argc, char** argv) {
                                              "then /etc/guise/guise.toml)");
   app.add_option("-s,--source", source, "v4l2:/dev/videoN | v4l2:CARD | libcamera:ID | "
                                         "replay:PATH[?loop=1&realtime=1]");
-  app.add_option("-o,--sink", sinks, "v4l2:/dev/videoN | v4l2:guise | y4m:PATH | preview "
-                                     "(repeatable)");
+  app.add_option("-o,--sink", sinks, "v4l2:/dev/videoN | v4l2:guise | y4m:PATH | pipewire | "
+                                     "pipewire:NAME | preview | auto (repeatable)");
   app.add_option("-a,--avatar", avatar, "built-in avatar name, avatar package folder or image");
   app.add_option("-n,--frames", frames_text, "stop cleanly after N output frames (0: run until "
                                              "stopped)")

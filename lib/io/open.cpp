@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "io/pipewire_sink.hpp"
 #include "io/y4m_sink.hpp"
 
 namespace guise::io {
@@ -24,9 +25,11 @@ Result<std::unique_ptr<Sink>> open_sink(std::string_view text, const OutputForma
   if (spec->kind == "v4l2") return open_v4l2_sink(*spec, format);
   if (spec->kind == "y4m") return open_y4m_sink(*spec, format);
   if (spec->kind == "preview") return open_preview_sink(*spec, format);
+  if (spec->kind == "pipewire") return open_pipewire_sink(*spec, format);
   return make_error(Errc::kInvalidArgument,
                     fmt::format("sink '{}': unknown kind '{}'; use v4l2:/dev/videoN, "
-                                "v4l2:guise, y4m:PATH or preview", text, spec->kind));
+                                "v4l2:guise, y4m:PATH, pipewire, pipewire:NAME or preview",
+                                text, spec->kind));
 }
 
 }  // namespace guise::io

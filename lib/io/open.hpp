@@ -16,7 +16,8 @@ namespace guise::io {
 Result<std::unique_ptr<Source>> open_source(std::string_view spec, const CaptureRequest& request,
                                             ReplayOptions replay_defaults = {});
 
-/// \brief Opens a sink from its spec text (`v4l2:...`, `y4m:PATH`, `preview`).
+/// \brief Opens a sink from its spec text (`v4l2:...`, `y4m:PATH`, `pipewire[:NAME]`,
+/// `preview`).
 Result<std::unique_ptr<Sink>> open_sink(std::string_view spec, const OutputFormat& format);
 
 }  // namespace guise::io

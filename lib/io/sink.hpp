@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cstdint>
+#include <optional>
 #include <string>
 
 #include "core/frame.hpp"
@@ -16,6 +18,15 @@ struct OutputFormat {
   PixelFormat pixel_format = PixelFormat::kYuyv;  ///< kYuyv or kI420
 };
 
+/// \brief What a sink says of itself for `guisectl status` (any thread may ask).
+struct SinkStatus {
+  std::string state;                       ///< e.g. "streaming", "no consumer"; empty: writing
+  int consumers = -1;                      ///< programs reading it now; -1: cannot tell
+  std::optional<std::uint64_t> delivered;  ///< frames that reached a reader; unset: every write
+  std::uint64_t dropped = 0;               ///< frames a reader missed (no free buffer)
+  std::string format;                      ///< the negotiated format, when readers choose it
+};
+
 /// \brief Where avatar frames go: a v4l2loopback device, a y4m file or fifo, a preview.
 ///
 /// A sink accepts only RenderedFrame: camera pixels cannot reach it by construction
@@ -30,6 +41,8 @@ class Sink {
   /// lost. Called once, from the thread that wrote; the destructor closes a sink that was
   /// not closed, logging what close() would have returned.
   virtual Result<void> close() { return {}; }
+  /// \brief Its state now; thread-safe (the control thread asks while the output writes).
+  virtual SinkStatus status() const { return {}; }
 };
 
 }  // namespace guise::io

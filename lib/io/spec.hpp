@@ -11,7 +11,7 @@ namespace guise::io {
 /// \brief A parsed `KIND:TARGET?key=value&...` source or sink specification.
 ///
 /// Sources: `v4l2:/dev/videoN`, `v4l2:CARD-NAME`, `libcamera:ID`, `replay:PATH`.
-/// Sinks: `v4l2:/dev/videoN`, `y4m:PATH`, `preview`.
+/// Sinks: `v4l2:/dev/videoN`, `y4m:PATH`, `pipewire`, `pipewire:NAME`, `preview`.
 struct Spec {
   std::string kind;
   std::string target;
