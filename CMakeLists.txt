@@ -58,6 +58,10 @@ add_subdirectory(lib)
 add_subdirectory(daemon)
 add_subdirectory(tools)
 add_subdirectory(models)
+# The quality evaluation: only the tests and benchmarks link it.
+if(GUISE_BUILD_TESTS OR GUISE_BUILD_BENCH)
+  add_subdirectory(eval)
+endif()
 
 if(GUISE_BUILD_TESTS)
   enable_testing()

@@ -33,7 +33,7 @@
 #include <string>
 
 #include "avatar/import.hpp"
-#include "pipeline/quality.hpp"
+#include "eval/quality.hpp"
 
 namespace {
 
@@ -52,17 +52,17 @@ std::filesystem::path data_path(const std::string& name) {
 }
 
 struct Shared {
-  std::unique_ptr<quality::Landmarker> landmarker;
+  std::unique_ptr<eval::Landmarker> landmarker;
   std::shared_ptr<const track::Aligner> aligner;
   std::vector<cv::Mat> driver;
-  std::vector<quality::Features> driver_features;
+  std::vector<eval::Features> driver_features;
   std::string error;
 };
 
 Shared& shared() {
   static Shared s = [] {
     Shared s;
-    auto lm = quality::Landmarker::load();
+    auto lm = eval::Landmarker::load();
     auto al = track::Aligner::load();
     if (!lm || !al) {
       s.error = !lm ? lm.error().message : al.error().message;
@@ -72,13 +72,13 @@ Shared& shared() {
     s.aligner = *al;
     Settings st;
     st.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
-    auto r = quality::replay(data_path("carphone.mp4"), st);
+    auto r = eval::replay(data_path("carphone.mp4"), st);
     if (!r) {
       s.error = r.error().message + " (run scripts/fetch-data)";
       return s;
     }
     s.driver = std::move(r->driver);
-    s.driver_features = quality::measure_all(*s.landmarker, s.driver);
+    s.driver_features = eval::measure_all(*s.landmarker, s.driver);
     return s;
   }();
   return s;
@@ -92,8 +92,8 @@ Result<avatar::Avatar> load_avatar(const std::string& name) {
 }
 
 // With GUISE_QUALITY_CSV=DIR, each benchmark also writes its per-frame features there.
-void dump(const std::string& name, const std::vector<quality::Features>& driver,
-          const std::vector<quality::Features>& output) {
+void dump(const std::string& name, const std::vector<eval::Features>& driver,
+          const std::vector<eval::Features>& output) {
   const char* dir = std::getenv("GUISE_QUALITY_CSV");
   if (!dir || !*dir) return;
   std::string file = name;
@@ -170,7 +170,7 @@ std::string experiment(Settings& st) {
   return {};
 }
 
-void report(benchmark::State& state, const quality::Scores& s, const std::string& prefix = "") {
+void report(benchmark::State& state, const eval::Scores& s, const std::string& prefix = "") {
   if (prefix.empty()) state.counters["found_pct"] = 100.0 * s.found_fraction();
   state.counters[prefix + "mouth"] = s.mouth;
   state.counters[prefix + "eyes"] = s.eyes;
@@ -188,27 +188,27 @@ void BM_Quality(benchmark::State& state, std::string name, bool naive) {
   for (auto _ : state) {
     std::vector<cv::Mat> output;
     if (naive) {
-      auto puppet = quality::NaivePuppet::create(*av, {kOutputWidth, kOutputHeight},
+      auto puppet = eval::NaivePuppet::create(*av, {kOutputWidth, kOutputHeight},
                                                  render::Framing::kPortrait);
       if (!puppet) return state.SkipWithError(puppet.error().message.c_str());
-      output = quality::run_naive(**puppet, sh.driver_features);
+      output = eval::run_naive(**puppet, sh.driver_features);
     } else {
       Settings st;
       st.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
       if (auto e = experiment(st); !e.empty()) return state.SkipWithError(e.c_str());
-      auto r = quality::replay(data_path("carphone.mp4"), st, &*av);
+      auto r = eval::replay(data_path("carphone.mp4"), st, &*av);
       if (!r) return state.SkipWithError(r.error().message.c_str());
       output = std::move(r->output);
       // Where a loss comes from: the tracker's own points on the driver frames, and the
       // shape the renderer was given on the output frames, measured like the output.
-      const auto tracker = quality::features_of_points(r->driver, r->tracker_points, r->tracked);
-      const auto shape = quality::features_of_points(output, r->shape_points, r->tracked);
-      report(state, quality::compare(sh.driver_features, tracker), "tracker_");
-      report(state, quality::compare(sh.driver_features, shape), "shape_");
+      const auto tracker = eval::features_of_points(r->driver, r->tracker_points, r->tracked);
+      const auto shape = eval::features_of_points(output, r->shape_points, r->tracked);
+      report(state, eval::compare(sh.driver_features, tracker), "tracker_");
+      report(state, eval::compare(sh.driver_features, shape), "shape_");
       dump(name + "_tracker", sh.driver_features, tracker);
       dump(name + "_shape", sh.driver_features, shape);
     }
-    const auto features = quality::measure_all(*sh.landmarker, output);
+    const auto features = eval::measure_all(*sh.landmarker, output);
     dump(name + (naive ? "_naive" : "_guise"), sh.driver_features, features);
     if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
       for (int i : {0, 42, 58, 76, 112}) {
@@ -217,8 +217,8 @@ void BM_Quality(benchmark::State& state, std::string name, bool naive) {
                     output[i]);
       }
     }
-    report(state, quality::compare(sh.driver_features, features));
-    const auto ncc = quality::privacy_ncc(sh.driver_features, sh.driver, output);
+    report(state, eval::compare(sh.driver_features, features));
+    const auto ncc = eval::privacy_ncc(sh.driver_features, sh.driver, output);
     state.counters["privacy_max_ncc"] = ncc.empty() ? 0 : *std::max_element(ncc.begin(), ncc.end());
   }
 }
@@ -226,7 +226,7 @@ void BM_Quality(benchmark::State& state, std::string name, bool naive) {
 void BM_Driver(benchmark::State& state) {
   Shared& sh = shared();
   if (!sh.error.empty()) return state.SkipWithError(sh.error.c_str());
-  for (auto _ : state) report(state, quality::compare(sh.driver_features, sh.driver_features));
+  for (auto _ : state) report(state, eval::compare(sh.driver_features, sh.driver_features));
   dump("driver", sh.driver_features, sh.driver_features);
 }
 
@@ -239,28 +239,28 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
   for (auto _ : state) {
     std::vector<cv::Mat> output;
     if (naive) {
-      auto puppet = quality::NaivePuppet::create(*av, size, render::Framing::kKeep);
+      auto puppet = eval::NaivePuppet::create(*av, size, render::Framing::kKeep);
       if (!puppet) return state.SkipWithError(puppet.error().message.c_str());
-      output = quality::run_naive(**puppet, sh.driver_features);
+      output = eval::run_naive(**puppet, sh.driver_features);
     } else {
       Settings st;
       st.output = {size.width, size.height, 30, PixelFormat::kI420};
       st.framing = render::Framing::kKeep;
       if (auto e = experiment(st); !e.empty()) return state.SkipWithError(e.c_str());
-      auto r = quality::replay(data_path("carphone.mp4"), st, &*av);
+      auto r = eval::replay(data_path("carphone.mp4"), st, &*av);
       if (!r) return state.SkipWithError(r.error().message.c_str());
       output = std::move(r->output);
     }
     if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
       dump(naive ? "self_naive" : "self_guise", sh.driver_features,
-           quality::measure_all(*sh.landmarker, output));
+           eval::measure_all(*sh.landmarker, output));
       for (int i : {0, 30, 58, 90}) {
         cv::imwrite(std::string(dir) + "/self_" + (naive ? "naive_" : "guise_") +
                         std::to_string(i) + ".png",
                     output[i]);
       }
     }
-    const quality::Reenactment r = quality::reenactment(output, sh.driver, sh.driver_features);
+    const eval::Reenactment r = eval::reenactment(output, sh.driver, sh.driver_features);
     if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
       const auto path = std::filesystem::path(dir) /
                         (std::string("self_") + (naive ? "naive" : "guise") + "_psnr.csv");
@@ -279,7 +279,7 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
     state.counters["psnr_db"] = r.mean_psnr_db;
     state.counters["ssim"] = r.mean_ssim;
     state.counters["frames"] = static_cast<double>(r.frame.size());
-    const auto ncc = quality::privacy_ncc(sh.driver_features, sh.driver, output);
+    const auto ncc = eval::privacy_ncc(sh.driver_features, sh.driver, output);
     state.counters["privacy_max_ncc"] = ncc.empty() ? 0 : *std::max_element(ncc.begin(), ncc.end());
   }
 }

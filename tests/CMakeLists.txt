@@ -45,7 +45,7 @@ guise_tests(avatar guise_avatar)
 guise_tests(transfer guise_transfer)
 guise_tests(render guise_render guise_track)  # guise_track: the texture basis' rebuild test tracks the clip
 guise_tests(ipc guise_ipc)
-guise_tests(pipeline guise_pipeline)
+guise_tests(pipeline guise_pipeline guise_eval)  # guise_eval: the slow quality and photo tests
 
 # Whole-program tests (shell, driving the real binaries); see tests/cli/.
 file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.sh)

@@ -12,12 +12,14 @@
 
 #include "avatar/import.hpp"
 #include "core/pixel_format.hpp"
-#include "pipeline/quality.hpp"
+#include "eval/quality.hpp"
 #include "render/framing.hpp"
 #include "support/data.hpp"
 
-namespace guise::pipeline::quality {
+namespace guise::eval {
 namespace {
+
+using pipeline::Settings;
 
 namespace fs = std::filesystem;
 
@@ -200,4 +202,4 @@ TEST(Photo, TheDriversFaceNeverReappears) {
 }
 
 }  // namespace
-}  // namespace guise::pipeline::quality
+}  // namespace guise::eval

@@ -1,4 +1,4 @@
-#include "pipeline/quality.hpp"
+#include "eval/quality.hpp"
 
 #include <gtest/gtest.h>
 
@@ -10,8 +10,10 @@
 #include "avatar/import.hpp"
 #include "support/data.hpp"
 
-namespace guise::pipeline::quality {
+namespace guise::eval {
 namespace {
+
+using pipeline::Settings;
 
 constexpr double kExact = 1e-9;
 constexpr double kIdentical = 1e-6;
@@ -291,4 +293,4 @@ TEST(Quality, SelfReenactmentShowsTheDriver) {
 }
 
 }  // namespace
-}  // namespace guise::pipeline::quality
+}  // namespace guise::eval

@@ -18,7 +18,7 @@
 #include "track/aligner.hpp"
 #include "track/face_state.hpp"
 
-namespace guise::pipeline::quality {
+namespace guise::eval {
 
 /// \brief What the independent landmarker measures on one frame.
 struct Features {
@@ -144,7 +144,7 @@ struct Replay {
 /// \brief Replays \p clip (anything `replay:` opens) through a Pipeline built from
 /// \p settings, showing \p avatar (or settings.avatar when null): what `guisectl replay`
 /// does, without the sink.
-Result<Replay> replay(const std::filesystem::path& clip, const Settings& settings,
+Result<Replay> replay(const std::filesystem::path& clip, const pipeline::Settings& settings,
                       const avatar::Avatar* avatar = nullptr);
 
 /// \brief features_of() each frame's \p points in \p frames (frames where \p ok is false
@@ -172,4 +172,4 @@ std::vector<double> privacy_ncc(const std::vector<Features>& driver,
                                 const std::vector<cv::Mat>& output);
 inline constexpr double kPrivacyMargin = 0.15;
 
-}  // namespace guise::pipeline::quality
+}  // namespace guise::eval

@@ -1,4 +1,4 @@
-#include "pipeline/quality.hpp"
+#include "eval/quality.hpp"
 
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/image_processing/shape_predictor.h>
@@ -15,7 +15,7 @@
 #include "track/dlib_view.hpp"
 #include "track/pupils.hpp"
 
-namespace guise::pipeline::quality {
+namespace guise::eval {
 
 namespace {
 // Frames shorter than this are upscaled (by a whole factor) before detection, so that
@@ -346,9 +346,9 @@ cv::Mat NaivePuppet::render(const track::Shape2D& driver_neutral, const track::S
   return out;
 }
 
-Result<Replay> replay(const std::filesystem::path& clip, const Settings& settings,
+Result<Replay> replay(const std::filesystem::path& clip, const pipeline::Settings& settings,
                       const avatar::Avatar* avatar) {
-  auto pipe = Pipeline::create(settings);
+  auto pipe = pipeline::Pipeline::create(settings);
   if (!pipe) return pipe.error();
   if (avatar != nullptr) {
     if (auto r = (*pipe)->use_avatar(*avatar); !r) return r.error();
@@ -460,4 +460,4 @@ std::vector<double> privacy_ncc(const std::vector<Features>& driver,
   return out;
 }
 
-}  // namespace guise::pipeline::quality
+}  // namespace guise::eval
