@@ -91,6 +91,11 @@ expect 'WatchdogSec=10s'
 expect 'Restart=on-failure'
 expect 'NoNewPrivileges=yes'
 expect 'WantedBy=default.target'
+# After PipeWire when there is one (the pipewire sink), never failing without it.
+expect 'Wants=pipewire.service'
+expect 'After=pipewire.service.*'
+grep -Eq '^(Requires|BindsTo|Requisite)=.*pipewire' "$unit" &&
+  fail "guised.service must not fail without PipeWire (Wants=, not Requires=)"
 # guised.socket's file lives in the runtime directory: removing it at stop would unlink it.
 expect 'RuntimeDirectory=guise'
 expect 'RuntimeDirectoryPreserve=yes'
