@@ -53,6 +53,7 @@ pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
 
 include(GNUInstallDirs)
 set(GUISE_DATADIR "${CMAKE_INSTALL_FULL_DATADIR}/guise")
+set(GUISE_INSTALL_DATADIR "${CMAKE_INSTALL_DATADIR}/guise")  # the same, relative to the prefix
 
 add_subdirectory(lib)
 add_subdirectory(daemon)
@@ -77,10 +78,14 @@ if(GUISE_BUILD_BENCH)
   endif()
 endif()
 
-install(FILES config/guise.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/guise)
-install(FILES config/v4l2loopback-guise.conf DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/modprobe.d)
-install(FILES config/modules-load-guise.conf DESTINATION ${CMAKE_INSTALL_LIBDIR}/modules-load.d
-        RENAME guise.conf)
+# Every destination is relative to the prefix (CPack installs under /usr, whatever the
+# prefix was), except the conffile in /etc/xdg/guise (packaging/package.cmake).
+# The default config, for reference (the conffile is a copy of it):
+install(FILES config/guise.toml DESTINATION ${GUISE_INSTALL_DATADIR})
+# kmod and systemd read modprobe.d and modules-load.d under /usr/lib too, so the package
+# sets v4l2loopback up without a file in /etc; never a multiarch libdir.
+install(FILES config/v4l2loopback-guise.conf DESTINATION lib/modprobe.d)
+install(FILES config/modules-load-guise.conf DESTINATION lib/modules-load.d RENAME guise.conf)
 # systemd looks for user units in lib/systemd/user, never in a multiarch libdir: take the
 # directory systemd itself names (systemd.pc, package systemd), relative to our prefix.
 pkg_get_variable(GUISE_SYSTEMD_USER_UNIT_DIR systemd systemduserunitdir)
@@ -90,6 +95,7 @@ else()
   set(GUISE_SYSTEMD_USER_UNIT_DIR "lib/systemd/user")
 endif()
 install(FILES systemd/guised.service systemd/guised.socket DESTINATION ${GUISE_SYSTEMD_USER_UNIT_DIR})
-install(FILES docs/man/guised.1 docs/man/guisectl.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
 install(FILES config/guisectl.bash-completion DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
         RENAME guisectl)
+# Man pages (compressed), Debian copyright and changelog, the conffile, CPack DEB.
+include(${PROJECT_SOURCE_DIR}/packaging/package.cmake)

@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> sinks;
   std::string frames_text = "0";
   app.add_option("-c,--config", config_path, "config file (default: ~/.config/guise/guise.toml, "
-                                             "then /etc/guise/guise.toml)");
+                                             "then /etc/xdg/guise/guise.toml)");
   app.add_option("-s,--source", source, "v4l2:/dev/videoN | v4l2:CARD | libcamera:ID | "
                                         "replay:PATH[?loop=1&realtime=1]");
   app.add_option("-o,--sink", sinks, "v4l2:/dev/videoN | v4l2:guise | y4m:PATH | pipewire | "

@@ -753,13 +753,28 @@ std::vector<std::filesystem::path> config_search_path() {
   } else if (auto home = env_dir("HOME"); !home.empty()) {
     path.push_back(home / ".config" / "guise" / "guise.toml");
   }
+  // The system-wide files: $XDG_CONFIG_DIRS (default /etc/xdg), each dir's guise/guise.toml.
+  const auto add = [&path](const std::filesystem::path& file) {
+    if (std::find(path.begin(), path.end(), file) == path.end()) path.push_back(file);
+  };
+  if (const char* dirs = std::getenv("XDG_CONFIG_DIRS"); dirs != nullptr) {
+    std::string_view rest(dirs);
+    while (!rest.empty()) {
+      const auto colon = rest.find(':');
+      const std::filesystem::path dir(rest.substr(0, colon));
+      // Relative entries are invalid (the XDG base-directory spec) and ignored.
+      if (dir.is_absolute()) add(dir / "guise" / "guise.toml");
+      rest = colon == std::string_view::npos ? std::string_view() : rest.substr(colon + 1);
+    }
+  }
 #ifdef GUISE_SYSCONFDIR
-  // An install under /usr/local puts the packaged guise.toml in /usr/local/etc/guise.
+  // An install under /usr/local puts the packaged guise.toml in /usr/local/etc/xdg/guise.
   if (std::filesystem::path(GUISE_SYSCONFDIR) != "/etc") {
-    path.push_back(std::filesystem::path(GUISE_SYSCONFDIR) / "guise" / "guise.toml");
+    add(std::filesystem::path(GUISE_SYSCONFDIR) / "xdg" / "guise" / "guise.toml");
   }
 #endif
-  path.push_back("/etc/guise/guise.toml");
+  // The Debian package's conffile, read even when a session's XDG_CONFIG_DIRS leaves it out.
+  add("/etc/xdg/guise/guise.toml");
   return path;
 }
 

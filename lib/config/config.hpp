@@ -114,7 +114,7 @@ std::vector<std::string> config_keys();
 Result<std::vector<std::filesystem::path>> config_dropins(const std::filesystem::path& file);
 
 /// \brief Loads the config: \p explicit_path if given (it must exist), otherwise the first
-/// of $XDG_CONFIG_HOME/guise/guise.toml (~/.config/...), /etc/guise/guise.toml, and
+/// of $XDG_CONFIG_HOME/guise/guise.toml (~/.config/...), /etc/xdg/guise/guise.toml, and
 /// finally the built-in defaults. The drop-ins of the chosen file (config_dropins()) are
 /// applied after it in name order, then the result is validate()d. \p loaded_from receives
 /// the file used (empty = defaults), \p dropins_loaded the drop-ins applied.
@@ -131,8 +131,9 @@ Result<Config> load_config(const std::optional<std::filesystem::path>& explicit_
 
 /// \brief The files load_config() looks at when no explicit path is given, in order:
 /// $XDG_CONFIG_HOME/guise/guise.toml (if XDG_CONFIG_HOME is absolute, else
-/// $HOME/.config/guise/guise.toml), SYSCONFDIR/guise/guise.toml if the install's sysconfdir
-/// is not /etc, then /etc/guise/guise.toml.
+/// $HOME/.config/guise/guise.toml), DIR/guise/guise.toml for each absolute DIR of
+/// $XDG_CONFIG_DIRS, SYSCONFDIR/xdg/guise/guise.toml if the install's sysconfdir is not
+/// /etc, then /etc/xdg/guise/guise.toml (the packaged file); no file twice.
 std::vector<std::filesystem::path> config_search_path();
 
 }  // namespace guise::config

@@ -28,6 +28,13 @@ const char* to_string(TrackSource s) {
 std::filesystem::path default_model_dir() {
   if (const char* e = std::getenv("GUISE_MODEL_DIR"); e && *e) return e;
   std::error_code ec;
+  // PREFIX/bin/guised finds PREFIX/share/guise/models, wherever the tree was installed
+  // (the Debian package puts a build configured for /usr/local under /usr).
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec && exe.parent_path().filename() == "bin") {
+    const auto beside = exe.parent_path().parent_path() / "share/guise/models";
+    if (std::filesystem::is_regular_file(beside / "shape_model.txt", ec)) return beside;
+  }
   const std::filesystem::path installed = GUISE_INSTALLED_MODEL_DIR;
   if (std::filesystem::is_regular_file(installed / "shape_model.txt", ec)) return installed;
   return GUISE_SOURCE_MODEL_DIR;

@@ -20,8 +20,9 @@
 
 namespace guise::track {
 
-/// \brief Where the tracker's models live: $GUISE_MODEL_DIR if set, else the installed
-/// data dir, else the source tree's models/ (development builds).
+/// \brief Where the tracker's models live: $GUISE_MODEL_DIR if set, else PREFIX/share/guise/
+/// models beside the running PREFIX/bin program, else the configured data dir, else the
+/// source tree's models/ (development builds).
 std::filesystem::path default_model_dir();
 
 /// \brief Tracker options; the defaults are the tuned ones (docs/tracking.md).

@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <future>
@@ -472,13 +473,35 @@ TEST(SetValue, UnknownAmbiguousAndUnsettableKeys) {
 
 // --- lookup ---------------------------------------------------------------------------
 
-TEST(SearchPath, XdgConfigHomeComesFirstThenEtc) {
+TEST(SearchPath, XdgConfigHomeComesFirstThenEtcXdg) {
   const fs::path dir = test::temp_dir("xdg");
   ScopedEnv xdg("XDG_CONFIG_HOME", dir.c_str());
+  ScopedEnv dirs("XDG_CONFIG_DIRS", nullptr);
   const auto path = config_search_path();
   ASSERT_GE(path.size(), 2u);
   EXPECT_EQ(path.front(), dir / "guise/guise.toml");
-  EXPECT_EQ(path.back(), fs::path("/etc/guise/guise.toml"));
+  // The Debian package's conffile.
+  EXPECT_EQ(path.back(), fs::path("/etc/xdg/guise/guise.toml"));
+}
+
+TEST(SearchPath, XdgConfigDirsInOrderThenTheSystemFileOnce) {
+  const fs::path dir = test::temp_dir("xdg");
+  ScopedEnv xdg("XDG_CONFIG_HOME", dir.c_str());
+  // Relative entries are invalid and skipped; /etc/xdg named by the session is not
+  // repeated at the end.
+  ScopedEnv dirs("XDG_CONFIG_DIRS", "/etc/xdg/xdg-desk:relative::/etc/xdg");
+  auto path = config_search_path();
+  ASSERT_GE(path.size(), 3u);
+  EXPECT_EQ(path[0], dir / "guise/guise.toml");
+  EXPECT_EQ(path[1], fs::path("/etc/xdg/xdg-desk/guise/guise.toml"));
+  EXPECT_EQ(path[2], fs::path("/etc/xdg/guise/guise.toml"));
+  EXPECT_EQ(std::count(path.begin(), path.end(), fs::path("/etc/xdg/guise/guise.toml")), 1);
+  // A session that leaves /etc/xdg out still gets the packaged file last.
+  ScopedEnv other("XDG_CONFIG_DIRS", "/opt/conf");
+  path = config_search_path();
+  ASSERT_GE(path.size(), 3u);
+  EXPECT_EQ(path[1], fs::path("/opt/conf/guise/guise.toml"));
+  EXPECT_EQ(path.back(), fs::path("/etc/xdg/guise/guise.toml"));
 }
 
 TEST(SearchPath, FallsBackToHomeDotConfig) {

@@ -14,8 +14,10 @@
 namespace guise::cli {
 namespace {
 
-/// guisectl-offline next to this program (the build tree, or a relocated install), else the
-/// installed one (GUISE_OFFLINE_TOOL, ${libexecdir}/guise/guisectl-offline).
+/// guisectl-offline next to this program (the build tree), else PREFIX/libexec/guise/ beside
+/// a PREFIX/bin/guisectl (an install wherever it was moved: the Debian package puts a tree
+/// configured for /usr/local under /usr), else the configured one (GUISE_OFFLINE_TOOL,
+/// ${libexecdir}/guise/guisectl-offline).
 std::string offline_tool() {
   char self[PATH_MAX];
   const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
@@ -23,6 +25,11 @@ std::string offline_tool() {
     std::string dir(self, static_cast<std::size_t>(n));
     dir.erase(dir.rfind('/') + 1);
     if (std::string here = dir + "guisectl-offline"; access(here.c_str(), X_OK) == 0) return here;
+    constexpr std::string_view kBin = "/bin/";
+    if (dir.size() >= kBin.size() && dir.compare(dir.size() - kBin.size(), kBin.size(), kBin) == 0) {
+      std::string beside = dir.substr(0, dir.size() - kBin.size()) + "/libexec/guise/guisectl-offline";
+      if (access(beside.c_str(), X_OK) == 0) return beside;
+    }
   }
   return GUISE_OFFLINE_TOOL;
 }
