@@ -75,18 +75,18 @@ set_tests_properties(e2e.vm PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIM
 add_test(NAME e2e.chromium COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/chromium/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 1200
                      LABELS e2e)
-# The Debian package installed by apt into a fresh Debian 12 root (tests/e2e/deb/run,
-# docs/packaging.md): skipped (77) without root, mmdebstrap or the registry. The TIMEOUT
-# covers a new day's base root and downloads; a cached run takes a few minutes.
-add_test(NAME e2e.deb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/deb/run ${PROJECT_BINARY_DIR})
-set_tests_properties(e2e.deb PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 1200
-                     SKIP_RETURN_CODE 77 LABELS e2e)
 # The PipeWire camera with real parts on the host (tests/e2e/pipewire/run): a private
 # session (D-Bus, pipewire, wireplumber, the camera portal), GStreamer, Chromium and
 # Firefox ESR as consumers, faults; ~1 min here. Skipped (77) without the packages. The
 # TIMEOUT is its waits at speed factor 4.
 add_test(NAME e2e.pipewire COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/pipewire/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.pipewire PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 900
+                     SKIP_RETURN_CODE 77 LABELS e2e)
+# The Debian package installed by apt into a fresh Debian 12 root (tests/e2e/deb/run,
+# docs/packaging.md): skipped (77) without root, mmdebstrap or the registry. The TIMEOUT
+# covers a new day's base root and downloads; a cached run takes a few minutes.
+add_test(NAME e2e.deb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/deb/run ${PROJECT_BINARY_DIR})
+set_tests_properties(e2e.deb PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 1200
                      SKIP_RETURN_CODE 77 LABELS e2e)
 
 # /dev/null and /dev/full are still character devices after every other test: a sink that
