@@ -14,6 +14,8 @@ y4m-clock FIFO OUT
     reads a y4m stream from FIFO and writes the monotonic time of each frame to OUT
 gaps OUT FROM TO
     the longest gap between two frames of OUT (y4m-clock) between FROM and TO
+bench JSON
+    bench/pipewire_bench's medians (--benchmark_format=json) and their ratio
 """
 import json
 import sys
@@ -163,6 +165,19 @@ def gaps(out, t0, t1):
     return 0
 
 
+def bench(path):
+    runs = {b["run_name"].split("/")[0]: b for b in json.load(open(path))["benchmarks"]
+            if b.get("aggregate_name") == "median" and not b.get("error_occurred")}
+    pw, v4 = runs.get("BM_PipewireSinkWrite"), runs.get("BM_V4l2SinkWritePath")
+    print(json.dumps({
+        "pipewire_us": pw and round(pw["real_time"], 1),
+        "v4l2_us": v4 and round(v4["real_time"], 1),
+        "ratio": round(pw["real_time"] / v4["real_time"], 2) if pw and v4 else None,
+        "v4l2_path": v4 and v4.get("label"),
+    }))
+    return 0
+
+
 def main():
     cmd, args = sys.argv[1], sys.argv[2:]
     if cmd == "node":
@@ -175,6 +190,8 @@ def main():
         return y4m_clock(args[0], args[1])
     if cmd == "gaps":
         return gaps(*args)
+    if cmd == "bench":
+        return bench(args[0])
     print(__doc__, file=sys.stderr)
     return 2
 
