@@ -17,7 +17,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "track/tracker.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 namespace {
 

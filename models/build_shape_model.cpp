@@ -7,7 +7,7 @@
 #include <string>
 
 #include "track/shape_model.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 int main(int argc, char** argv) {
   std::filesystem::path data = guise::track::default_data_dir();

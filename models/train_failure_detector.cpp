@@ -8,9 +8,10 @@
 
 #include "track/aligner.hpp"
 #include "track/detector.hpp"
+#include "models/failure_training.hpp"
 #include "track/failure_detector.hpp"
 #include "track/shape_model.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 int main(int argc, char** argv) {
   namespace gt = guise::track;

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "render/texture_basis.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 int main(int argc, char** argv) {
   namespace gr = guise::render;

@@ -40,10 +40,10 @@ endfunction()
 guise_tests(core guise_core opencv_imgcodecs)
 guise_tests(config guise_config)
 guise_tests(io guise_io opencv_imgcodecs)
-guise_tests(track guise_track)
+guise_tests(track guise_track guise_training)  # guise_training: the model rebuild tests
 guise_tests(avatar guise_avatar)
 guise_tests(transfer guise_transfer)
-guise_tests(render guise_render guise_track)  # guise_track: the texture basis' rebuild test tracks the clip
+guise_tests(render guise_render guise_training)  # guise_training: the texture basis' rebuild test tracks the clip
 guise_tests(ipc guise_ipc)
 guise_tests(pipeline guise_pipeline guise_eval)  # guise_eval: the slow quality and photo tests
 

@@ -13,9 +13,6 @@
 
 namespace guise::track {
 
-class Aligner;
-class Detector;
-
 /// \brief Side of the shape-normalised face patch the SVM reads.
 inline constexpr int kFailurePatch = 32;
 inline constexpr int kFailureDims = kFailurePatch * kFailurePatch;
@@ -44,34 +41,5 @@ struct FailureModel {
 Result<FailureModel> load_failure_model(const std::filesystem::path& path);
 std::string serialize_failure_model(const FailureModel& m);
 Result<FailureModel> parse_failure_model(const std::string& text, const std::string& origin);
-
-/// \brief One training image (gray) and whether it is held out for the threshold.
-struct FailureTrainingImage {
-  cv::Mat gray;
-  bool held_out = false;
-  /// Extra copies with random rotation, scale, gain, offset, noise and blur (photos:
-  /// one image each, so they need the variety that the video's frames have).
-  int augmentations = 0;
-  std::string name;
-};
-
-/// \brief Counts from one training run, for the tool's report and docs/models.md.
-struct FailureTrainingReport {
-  int images = 0, images_without_face = 0;
-  int train_pos = 0, train_neg = 0, held_pos = 0, held_neg = 0;
-  float held_pos_accept = 0.f;  ///< fraction of held-out positives accepted at the threshold
-  float held_neg_reject = 0.f;  ///< fraction of held-out negatives rejected
-};
-
-/// \brief Trains the failure detector the paper's way: positives are the converged fits
-/// started from the detector box (and from slightly perturbed boxes that converge to the
-/// same shape), negatives are fits started from strongly perturbed boxes that converged
-/// far (NME > 0.15) from it. Each image is also used mirrored. The threshold is the
-/// highest that still accepts 98% of the held-out positives. Deterministic for a given
-/// \p seed and inputs.
-FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& images,
-                                    const Shape2D& reference, const Aligner& aligner,
-                                    Detector& detector,
-                                    std::uint32_t seed, FailureTrainingReport* report = nullptr);
 
 }  // namespace guise::track

@@ -12,7 +12,7 @@
 #include "render/avatar_renderer.hpp"
 #include "render_support.hpp"
 #include "support/data.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 namespace guise::render {
 namespace {

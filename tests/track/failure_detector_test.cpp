@@ -1,4 +1,5 @@
 #include "track/failure_detector.hpp"
+#include "models/failure_training.hpp"
 
 #include <fstream>
 #include <sstream>
@@ -9,7 +10,7 @@
 #include "track/aligner.hpp"
 #include "track/detector.hpp"
 #include "track/shape_model.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 namespace guise::track {
 namespace {

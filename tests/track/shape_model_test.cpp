@@ -7,7 +7,7 @@
 
 #include "support/data.hpp"
 #include "track/pts.hpp"
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 namespace guise::track {
 namespace {

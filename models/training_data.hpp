@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "core/result.hpp"
-#include "track/failure_detector.hpp"
+#include "models/failure_training.hpp"
 #include "track/shape_model.hpp"
 
 namespace guise::track {

@@ -1,4 +1,4 @@
-#include "track/training_data.hpp"
+#include "models/training_data.hpp"
 
 #include <cstdlib>
 
