@@ -668,14 +668,14 @@ Result<void> Engine::set_setting(const std::string& key, const std::string& valu
 
 void Engine::update_sink_rates(TimestampNs now) {
   for (SinkSlot& s : sinks_) {
+    const TimestampNs span = now - s.window_start;
+    if (s.window_start != 0 && span < kNsPerSec) continue;  // status() only once a second
     const std::uint64_t count = s.sink->status().delivered.value_or(s.written);
     if (s.window_start == 0) {
       s.window_start = now;
       s.window_count = count;
       continue;
     }
-    const TimestampNs span = now - s.window_start;
-    if (span < kNsPerSec) continue;
     s.fps = static_cast<double>(count - s.window_count) * kNsPerSec / static_cast<double>(span);
     s.window_start = now;
     s.window_count = count;

@@ -45,7 +45,10 @@ void print_human(const std::string& cmd, const nlohmann::json& r) {
       for (const auto& o : r["outputs"]) {
         std::string line = fmt::format("sink:       {}: {}", o.value("sink", "?"),
                                        o.value("state", "?"));
-        if (o.contains("consumers")) line += fmt::format(", {} consumers", o.value("consumers", 0));
+        if (o.contains("consumers")) {
+          const int n = o.value("consumers", 0);
+          line += fmt::format(", {} consumer{}", n, n == 1 ? "" : "s");
+        }
         if (o.contains("format")) line += ", " + o.value("format", "");
         line += fmt::format(", {:.1f} fps", o.value("fps", 0.0));
         if (o.contains("dropped")) line += fmt::format(", {} dropped", o.value("dropped", 0ULL));

@@ -18,6 +18,7 @@ if portal_start; then
       rm -rf "$work/chromium"
       GUISE_CHROMIUM_START_TIMEOUT=$(scaled 60) GUISE_CHROMIUM_TIMEOUT=$(scaled 40) \
         "$chromium_dir/open-page" "$work/chromium" guise 10 --enable-features=WebRtcPipeWireCamera \
+        --vmodule='*pipewire*=1,*camera_portal*=1' \
         2>"$work/chromium-open-page.log"
       [ -s "$work/chromium/result.json" ] && grep -q '"ok":true' "$work/chromium/result.json"
     }
