@@ -146,7 +146,8 @@ bool write_stats(const std::string& path, const nlohmann::json& stats) {
 int main(int argc, char** argv) {
   CLI::App app{"guised - the guise anonymising virtual camera daemon.\n"
                "Reads the camera, tracks the face, animates the avatar and writes it to a "
-               "v4l2loopback device (or a y4m file). Camera pixels never reach the output."};
+               "v4l2loopback device and a PipeWire camera node (or a y4m file). Camera "
+               "pixels never reach the output."};
   std::optional<std::string> config_path, avatar, size, format, log_level, stats_path, socket;
   std::optional<int> fps;
   std::string source;

@@ -16,7 +16,8 @@ if portal_start; then
   if command -v chromium >/dev/null; then
     chromium_once() {
       rm -rf "$work/chromium"
-      GUISE_CHROMIUM_START_TIMEOUT=$(scaled 60) GUISE_CHROMIUM_TIMEOUT=$(scaled 40) \
+      # the page needs 1 to 2 s for its 10 frames: a capture that died gives up soon
+      GUISE_CHROMIUM_START_TIMEOUT=$(scaled 60) GUISE_CHROMIUM_TIMEOUT=$(scaled 15) \
         "$chromium_dir/open-page" "$work/chromium" guise 10 --enable-features=WebRtcPipeWireCamera \
         --vmodule='*pipewire*=1,*camera_portal*=1' \
         2>"$work/chromium-open-page.log"
@@ -40,9 +41,11 @@ if portal_start; then
   # Firefox ESR: cameras through the portal with media.webrtc.camera.allow-pipewire.
   if command -v firefox-esr >/dev/null; then
     ff=$work/firefox
-    mkdir -p "$ff/profile"
-    cp "$chromium_dir/page.html" "$ff/page.html"
-    cat >"$ff/profile/user.js" <<'EOF'
+    firefox_once() {
+      rm -rf "$ff"
+      mkdir -p "$ff/profile"
+      cp "$chromium_dir/page.html" "$ff/page.html"
+      cat >"$ff/profile/user.js" <<'EOF'
 user_pref("media.webrtc.camera.allow-pipewire", true);
 user_pref("media.navigator.permission.disabled", true);
 user_pref("media.navigator.streams.fake", false);
@@ -52,20 +55,30 @@ user_pref("browser.aboutwelcome.enabled", false);
 user_pref("datareporting.policy.dataSubmissionEnabled", false);
 user_pref("toolkit.telemetry.reportingpolicy.firstRun", false);
 EOF
-    firefox-esr --headless --no-remote --profile "$ff/profile" \
-      "file://$ff/page.html?label=guise&frames=10" >"$ff/firefox.log" 2>&1 &
-    fpid=$!
-    track $fpid
-    wait_until "$(scaled 60)" grep -q 'GUISE-RESULT' "$ff/firefox.log"
-    kill $fpid 2>/dev/null
-    wait $fpid 2>/dev/null
-    # Firefox prints console.log's argument as a JSON string: console.log: "GUISE-RESULT {...}"
-    $py -c 'import json, sys
+      firefox-esr --headless --no-remote --profile "$ff/profile" \
+        "file://$ff/page.html?label=guise&frames=10" >"$ff/firefox.log" 2>&1 &
+      fpid=$!
+      track $fpid
+      wait_until "$(scaled 60)" grep -q 'GUISE-RESULT' "$ff/firefox.log"
+      kill $fpid 2>/dev/null
+      wait $fpid 2>/dev/null
+      # Firefox prints console.log's argument as a JSON string: console.log: "GUISE-RESULT {...}"
+      $py -c 'import json, sys
 lines = [l for l in open(sys.argv[1], errors="replace") if "GUISE-RESULT" in l]
 if lines:
     text = lines[-1].split("console.log: ", 1)[-1].strip()
     text = json.loads(text) if text.startswith("\"") else text
     print(text.split("GUISE-RESULT ", 1)[1])' "$ff/firefox.log" >"$ff/result.json"
+      grep -q '"ok": *true' "$ff/result.json"
+    }
+    # Seen once in six runs here, right after Chromium's capture process had died: Firefox
+    # listed no camera (NotFoundError) though the node was there. One retry, said in the log.
+    if ! firefox_once; then
+      rm -rf "$work/firefox-try1"
+      mv "$ff" "$work/firefox-try1"
+      echo "pipewire: Firefox's first try failed ($(cut -c1-200 "$work/firefox-try1/result.json")); retrying once (logs in $work/firefox-try1)"
+      firefox_once
+    fi
     "$chromium_dir/check-result" "$ff/result.json" --label guise --camera "$work/camera.gray" \
       --max-camera-ncc $MAX_CAMERA_NCC | sed 's/ chromium: / firefox: /' | tee "$work/firefox-checks.txt"
     passed=$((passed + $(grep -c '^PASS:' "$work/firefox-checks.txt")))
