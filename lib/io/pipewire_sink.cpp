@@ -90,6 +90,7 @@ bool pipewire_supported() { return true; }
 namespace {
 
 constexpr std::uint64_t kRetryNs = 1'000'000'000;  // a new connection every second
+constexpr std::uint64_t kSoonNs = 1'000'000;         // the first try after a lost server
 
 const char* format_name(std::uint32_t f) {
   switch (f) {
@@ -316,7 +317,7 @@ class PipewireSink final : public Sink {
     if (stream_ == nullptr) {
       spdlog::error("{}: cannot create the PipeWire stream: {}", name(),
                     std::strerror(errno));
-      schedule_reconnect();
+      schedule_reconnect(kRetryNs);
       return;
     }
     pw_stream_add_listener(stream_, &stream_listener_, &kStreamEvents, this);
@@ -331,7 +332,7 @@ class PipewireSink final : public Sink {
         params.data(), static_cast<std::uint32_t>(params.size()));
     if (r < 0) {
       spdlog::error("{}: pw_stream_connect failed: {}", name(), std::strerror(-r));
-      schedule_reconnect();
+      schedule_reconnect(kRetryNs);
       return;
     }
     spdlog::info("{}: {} PipeWire at {}; publishing the camera node", name(),
@@ -407,10 +408,12 @@ class PipewireSink final : public Sink {
     pw_loop_update_timer(pw_thread_loop_get_loop(loop_), timer_, &value, nullptr, false);
   }
 
-  /// Tears down and connects again from the timer, never inside a PipeWire callback.
-  void schedule_reconnect() {
+  /// Tears down and connects again from the timer, never inside a PipeWire callback:
+  /// after \p ns (a lost server: soon; a stream the server refused: a second, so a
+  /// refusal that repeats costs one attempt a second, not a busy loop).
+  void schedule_reconnect(std::uint64_t ns) {
     reconnect_ = true;
-    arm_timer(1'000'000);  // at once: the callback that asked returns first
+    arm_timer(ns);
   }
 
   static void on_timer(void* data, std::uint64_t) {
@@ -428,7 +431,7 @@ class PipewireSink final : public Sink {
     self->lost_ = true;
     self->state_.store(State::kNoServer);
     self->no_server_said_ = true;  // said here; the retries stay quiet
-    self->schedule_reconnect();
+    self->schedule_reconnect(kSoonNs);
   }
 
   void count_consumers() {
@@ -467,6 +470,7 @@ class PipewireSink final : public Sink {
         if (old == PW_STREAM_STATE_STREAMING) {
           spdlog::info("{}: the consumer stopped", self->name());
         }
+        self->stream_error_said_ = false;
         self->state_.store(State::kPaused);
         break;
       case PW_STREAM_STATE_STREAMING:
@@ -475,10 +479,14 @@ class PipewireSink final : public Sink {
         self->state_.store(State::kStreaming);
         break;
       case PW_STREAM_STATE_ERROR:
-        spdlog::error("{}: the PipeWire stream failed ({}); publishing it again",
-                      self->name(), error != nullptr ? error : "no reason given");
+        if (!self->stream_error_said_) {  // once until the node is up again
+          spdlog::error("{}: the PipeWire stream failed ({}); publishing it again every "
+                        "second",
+                        self->name(), error != nullptr ? error : "no reason given");
+        }
+        self->stream_error_said_ = true;
         self->state_.store(State::kError);
-        self->schedule_reconnect();
+        self->schedule_reconnect(kRetryNs);
         break;
       case PW_STREAM_STATE_UNCONNECTED:
       case PW_STREAM_STATE_CONNECTING:
@@ -596,6 +604,7 @@ class PipewireSink final : public Sink {
   bool reconnect_ = false;
   bool no_server_said_ = false;
   bool lost_ = false;
+  bool stream_error_said_ = false;
   bool buffer_warned_ = false;
   std::uint32_t node_id_ = SPA_ID_INVALID;
   std::map<std::uint32_t, std::uint32_t> links_;  // link id -> its output node

@@ -71,8 +71,8 @@ if lines:
     print(text.split("GUISE-RESULT ", 1)[1])' "$ff/firefox.log" >"$ff/result.json"
       grep -q '"ok": *true' "$ff/result.json"
     }
-    # Seen once in six runs here, right after Chromium's capture process had died: Firefox
-    # listed no camera (NotFoundError) though the node was there. One retry, said in the log.
+    # Firefox's first try listed no camera (NotFoundError) in 2 of 9 runs here though the
+    # node was there (docs/testing.md). One retry, said in the log.
     if ! firefox_once; then
       rm -rf "$work/firefox-try1"
       mv "$ff" "$work/firefox-try1"
