@@ -136,19 +136,24 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
 
 Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
                              const track::Aligner& aligner) {
-  // A huge picture is refused from its header, before decoding takes gigabytes.
+  // A regular file: empty, not an image, or huge (refused from its header, before decoding
+  // takes gigabytes), each with its own message. A folder is refused; anything else (a
+  // fifo: the import waits, off the control thread, for what is written into it) is
+  // decoded as it comes.
   std::error_code ec;
-  if (std::filesystem::is_regular_file(image_path, ec)) {
-    auto size = image_file_size(image_path);
-    if (size && (size->width > kMaxImageSide || size->height > kMaxImageSide)) {
-      return make_error(Errc::kInvalidArgument,
-                        fmt::format("{}: the image is {}x{} pixels; guise takes at most {} per "
-                                    "side: scale it down (e.g. ffmpeg -i IN -vf scale=2048:-1 "
-                                    "OUT.png)",
-                                    image_path.string(), size->width, size->height, kMaxImageSide));
-    }
+  cv::Mat bgr;
+  if (std::filesystem::is_directory(image_path, ec)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("{} is a folder, not an image: give the path of a PNG or JPEG "
+                                  "photo", image_path.string()));
   }
-  cv::Mat bgr = cv::imread(image_path.string(), cv::IMREAD_COLOR);
+  if (std::filesystem::is_regular_file(image_path, ec)) {
+    auto read = read_image_file(image_path, cv::IMREAD_COLOR, "image");
+    if (!read) return read.error();
+    bgr = std::move(*read);
+  } else {
+    bgr = cv::imread(image_path.string(), cv::IMREAD_COLOR);
+  }
   if (bgr.empty()) {
     return make_error(Errc::kCorrupt,
                       fmt::format("{}: cannot read the image (missing, or not PNG/JPEG/PPM)",

@@ -75,17 +75,23 @@ int run_track(const TrackArgs& args) {
   auto tracker = track::Tracker::create(opts);
   if (!tracker) return report(tracker.error());
 
-  std::ofstream out(args.csv, std::ios::binary);
-  if (!out) {
+  // The CSV is created once the input has given its first frame: a bad input leaves none.
+  std::ofstream out;
+  auto open_out = [&]() -> bool {
+    out.open(args.csv, std::ios::binary);
+    if (out) write_header(out);
+    return static_cast<bool>(out);
+  };
+  const auto cannot_write = [&] {
     return report(make_error(Errc::kIo, "cannot write " + args.csv +
                                             ": check the directory exists and is writable"));
-  }
-  write_header(out);
+  };
   int frames = 0, ok = 0;
   cv::Mat gray;
   const bool image = cv::haveImageReader(args.input);
   cv::Mat img = image ? cv::imread(args.input, cv::IMREAD_GRAYSCALE) : cv::Mat();
   if (!img.empty()) {
+    if (!open_out()) return cannot_write();
     const auto s = tracker->process(img, 0);
     write_row(out, 0, s);
     frames = 1;
@@ -103,6 +109,7 @@ int run_track(const TrackArgs& args) {
     if (!(fps > 1.0 && fps < 1000.0)) fps = 30.0;
     cv::Mat bgr;
     while (cap.read(bgr)) {
+      if (frames == 0 && !open_out()) return cannot_write();
       if (bgr.channels() == 3) cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
       else if (bgr.channels() == 4) cv::cvtColor(bgr, gray, cv::COLOR_BGRA2GRAY);
       else gray = bgr;
