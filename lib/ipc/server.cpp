@@ -311,8 +311,6 @@ void Server::post_event(std::string_view event, const nlohmann::json& data) {
   mailbox_->wake();
 }
 
-std::size_t Server::client_count() const { return clients_.size(); }
-
 void Server::queue(Client& c, const std::string& line) {
   if (c.out.size() + line.size() > limits_.max_pending_output) {
     spdlog::warn("control: a client stopped reading ({} bytes unread); disconnecting it",
@@ -349,6 +347,7 @@ void Server::accept_clients() {
     c->fd = std::move(fd);
     queue(*c, greeting_line(version_));
     clients_.push_back(std::move(c));
+    client_count_.store(clients_.size(), std::memory_order_relaxed);
   }
 }
 
@@ -492,6 +491,7 @@ void Server::run() {
       if (c->fd) write_client(*c);
     }
     std::erase_if(clients_, [](const auto& c) { return !c->fd; });
+    client_count_.store(clients_.size(), std::memory_order_relaxed);
 
     fds.clear();
     fds.push_back({listen_fd_.get(), POLLIN, 0});

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <atomic>
 #include <sys/types.h>
 
 #include <cstdint>
@@ -104,7 +105,8 @@ class Server {
   /// \brief Sends an event line to every subscribed client (any thread).
   void post_event(std::string_view event, const nlohmann::json& data);
 
-  std::size_t client_count() const;
+  /// \brief How many clients are connected (any thread; run() updates it).
+  std::size_t client_count() const { return client_count_.load(std::memory_order_relaxed); }
   /// \brief The socket's path; for an adopted socket the path it is bound to (empty when
   /// it has none, e.g. an abstract socket).
   const std::filesystem::path& path() const { return path_; }
@@ -152,7 +154,8 @@ class Server {
   AsyncHandler handler_;
   std::string version_;
   ServerLimits limits_;
-  std::vector<std::unique_ptr<Client>> clients_;
+  std::vector<std::unique_ptr<Client>> clients_;  ///< run()'s thread only
+  std::atomic<std::size_t> client_count_{0};      ///< clients_.size(), for other threads
   std::uint64_t next_client_id_ = 1;
 };
 
