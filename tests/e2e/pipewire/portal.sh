@@ -2,6 +2,17 @@
 # frames; the node must exist before the portal starts: xdg-desktop-portal 1.16 decides
 # IsCameraPresent once, at its start).
 chromium_dir=$src/tests/e2e/chromium
+# browser_checks NAME RESULT.json: the page's result (tests/e2e/chromium/check-result: the
+# "guise" label, frames, none of them the camera image) counted here, and moving frames.
+browser_checks() {
+  "$chromium_dir/check-result" "$2" --label guise --camera "$work/camera.gray" \
+    --max-camera-ncc $MAX_CAMERA_NCC | sed "s/ chromium: / $1: /" | tee "$work/$1-checks.txt"
+  passed=$((passed + $(grep -c '^PASS:' "$work/$1-checks.txt")))
+  failed=$((failed + $(grep -c '^FAIL:' "$work/$1-checks.txt")))
+  local r
+  r=$(cat "$2" 2>/dev/null)
+  check "$1: the frames move" test "$(jget "$r" frames_differ)" = True
+}
 if portal_start; then
   portal_up=1
   p=$(timeout "$(scaled 60)" $py "$here/portal-check.py" guise 30 "$work/portal-gst.log")
@@ -28,12 +39,7 @@ if portal_start; then
       echo "pipewire: Chromium's first try got no frame ($(grep -ho 'Check failed[^"]*' "$work/chromium-try1/chromium.log" | head -1 | cut -c1-160)$(cut -c1-200 "$work/chromium-try1/result.json" 2>/dev/null)); retrying once (logs in $work/chromium-try1)"
       chromium_once
     fi
-    "$chromium_dir/check-result" "$work/chromium/result.json" --label guise --camera "$work/camera.gray" \
-      --max-camera-ncc $MAX_CAMERA_NCC | tee "$work/chromium-checks.txt"
-    passed=$((passed + $(grep -c '^PASS:' "$work/chromium-checks.txt")))
-    failed=$((failed + $(grep -c '^FAIL:' "$work/chromium-checks.txt")))
-    r=$(cat "$work/chromium/result.json" 2>/dev/null)
-    check "chromium: the frames move" test "$(jget "$r" frames_differ)" = True
+    browser_checks chromium "$work/chromium/result.json"
   else
     echo "pipewire: chromium is missing: its check is skipped"
   fi
@@ -79,12 +85,7 @@ if lines:
       echo "pipewire: Firefox's first try failed ($(cut -c1-200 "$work/firefox-try1/result.json")); retrying once (logs in $work/firefox-try1)"
       firefox_once
     fi
-    "$chromium_dir/check-result" "$ff/result.json" --label guise --camera "$work/camera.gray" \
-      --max-camera-ncc $MAX_CAMERA_NCC | sed 's/ chromium: / firefox: /' | tee "$work/firefox-checks.txt"
-    passed=$((passed + $(grep -c '^PASS:' "$work/firefox-checks.txt")))
-    failed=$((failed + $(grep -c '^FAIL:' "$work/firefox-checks.txt")))
-    r=$(cat "$ff/result.json" 2>/dev/null)
-    check "firefox: the frames move" test "$(jget "$r" frames_differ)" = True
+    browser_checks firefox "$ff/result.json"
   else
     echo "pipewire: firefox-esr is missing: its check is skipped"
   fi
