@@ -60,6 +60,18 @@ endforeach()
 # short run each from a committed seed corpus; label `fuzz` (tests/fuzz/fuzz.cmake).
 include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.cmake)
 
+# Sanitizer runs (tests/sanitize/run.sh, docs/testing.md): each configures and builds its
+# own tree under BUILD/sanitize/ (only guised, guisectl, guisectl-offline and the unit-test
+# programs it runs; ccache keeps a rebuild short) and fails on any report. sanitize.asan:
+# AddressSanitizer, LeakSanitizer and UBSan over every unit and CLI test; sanitize.tsan:
+# ThreadSanitizer over the IPC server, the pipeline and the CLI tests that run the engine.
+# The TIMEOUTs cover a build with a cold cache on a loaded machine.
+foreach(mode asan tsan)
+  add_test(NAME sanitize.${mode} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sanitize/run.sh ${mode})
+  set_tests_properties(sanitize.${mode} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}"
+                       TIMEOUT 3600 LABELS sanitize RESOURCE_LOCK guise_sanitize)
+endforeach()
+
 # End to end: the real v4l2loopback module in a qemu guest (tests/e2e/vm, docs/testing.md),
 # and Chromium on the host reading the daemon's y4m through its fake-capture device.
 # The guest runs alone: under TCG it needs both cores. The harness's waits are base
