@@ -32,7 +32,13 @@ trigger() { python3 -c 'import socket, sys; s = socket.socket(socket.AF_UNIX); s
 # --- the daemon on an inherited socket -------------------------------------------------
 # The activator makes its socket 0644, a mode guised never gives its own (0600): a chmod
 # would show. An explicit --socket is given too: the inherited socket must win.
-systemd-socket-activate -l "$SOCK" "$GUISED" "${DAEMON_ARGS[@]}" --socket "$T/explicit.sock" \
+# systemd-socket-activate passes on only the variables named with -E: a sanitizer run's
+# options (tests/sanitize/run.sh) must reach guised too.
+PASS_ENV=()
+for v in ASAN_OPTIONS LSAN_OPTIONS UBSAN_OPTIONS TSAN_OPTIONS GUISE_MODEL_DIR; do
+  [ -n "${!v:-}" ] && PASS_ENV+=(-E "$v")
+done
+systemd-socket-activate "${PASS_ENV[@]}" -l "$SOCK" "$GUISED" "${DAEMON_ARGS[@]}" --socket "$T/explicit.sock" \
   2>"$T/daemon.log" &
 pid=$!
 check "the activator binds the socket" wait_for 10 test -S "$SOCK"
@@ -44,7 +50,7 @@ check "... the activator exec'd guised in place (same pid)" grep -q guised "/pro
 check "status shows a running pipeline" grep -qi "avatar" "$T/status"
 check "ping over the inherited socket" raw_ping "$SOCK"
 "$GUISECTL" status --json >"$T/status.json"
-check "status --json counts frames" python3 -c "import json; d=json.load(open('$T/status.json')); assert d['frames_out'] > 0"
+check "status --json counts frames" wait_for 30 sh -c "\"$GUISECTL\" status --json | python3 -c \"import json, sys; assert json.load(sys.stdin)['frames_out'] > 0\""
 check "the daemon logs that it serves the socket systemd passed" \
   grep -q "control: $SOCK (passed by systemd socket activation)" "$T/daemon.log"
 check "... and that --socket lost to it" grep -q -- "--socket $T/explicit.sock is ignored" "$T/daemon.log"
@@ -77,13 +83,13 @@ expect_refusal() {
   check "$name: the message says what guised.socket should say" grep -q "single ListenStream=" "$T/$name.log"
 }
 
-timeout 60 systemd-socket-activate -l "$T/a.sock" -l "$T/b.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
+timeout 60 systemd-socket-activate "${PASS_ENV[@]}" -l "$T/a.sock" -l "$T/b.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
   2>"$T/two.log" &
 p=$!
 wait_for 10 test -S "$T/b.sock" && trigger "$T/a.sock"
 expect_refusal two "$p" "passed 2 file descriptors (LISTEN_FDS=2: fd 3: an AF_UNIX SOCK_STREAM socket listening on $T/a.sock; fd 4: an AF_UNIX SOCK_STREAM socket listening on $T/b.sock)"
 
-timeout 60 systemd-socket-activate --datagram -l "$T/d.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
+timeout 60 systemd-socket-activate "${PASS_ENV[@]}" --datagram -l "$T/d.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
   2>"$T/dgram.log" &
 p=$!
 wait_for 10 test -S "$T/d.sock" &&
