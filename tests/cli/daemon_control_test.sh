@@ -16,6 +16,8 @@ start_daemon() {
 }
 start_daemon
 check "status answers" ctl ping_status_quiet
+# the first frame out (a sanitizer build may answer status before it)
+wait_for 30 sh -c "\"$GUISECTL\" status --json | python3 -c \"import json, sys; assert json.load(sys.stdin)['frames_out'] > 0\""
 ctl status --json >"$T/status.json"
 check "status --json has the counters" python3 -c "import json; d=json.load(open('$T/status.json')); assert d['frames_out'] > 0 and d['avatar'] == 'mask' and 'latency_ms' in d and 'uptime_s' in d"
 
