@@ -34,7 +34,9 @@ TEST(ReplaySource, DecodesEveryFrameOfTheClipWithFfmpeg) {
       EXPECT_EQ(f.error().code, Errc::kEndOfStream) << f.error().message;
       break;
     }
-    if (n > 0) EXPECT_EQ(f->sequence(), last_seq + 1);
+    if (n > 0) {
+      EXPECT_EQ(f->sequence(), last_seq + 1);
+    }
     last_seq = f->sequence();
     ++n;
   }

@@ -99,7 +99,9 @@ TEST(Mapping, ByBlockKeepsTheBlocksApart) {
   mouth(12) = 10.f;  // open_jaw
   const Coeffs out = r * mouth;
   for (int k = 0; k < kBasisModes; ++k) {
-    if (fap_table()[k].block != Block::kMouth) EXPECT_EQ(out(k), 0.f) << k;
+    if (fap_table()[k].block != Block::kMouth) {
+      EXPECT_EQ(out(k), 0.f) << k;
+    }
   }
   // The single R of solve_mapping() leaks the same movement into the other blocks.
   const Coeffs leak = solve_mapping(p, q, 1e-3f) * mouth;
