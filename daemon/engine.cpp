@@ -123,7 +123,7 @@ Result<void> Engine::close_sinks() {
 }
 
 void Engine::start() {
-  started_ns_ = monotonic_now_ns();
+  started_ns_.store(monotonic_now_ns());
   // The first thing any sink sees is the neutral avatar, before any camera frame.
   if (auto first = pipeline_->neutral()) output_slot_.put(std::move(*first));
   capture_ = std::thread([this] { capture_loop(); });
@@ -720,7 +720,7 @@ nlohmann::json Engine::status_json() const {
 }
 
 std::string Engine::status_line() const {
-  const double up = static_cast<double>(monotonic_now_ns() - started_ns_) / kNsPerSec;
+  const double up = static_cast<double>(monotonic_now_ns() - started_ns_.load()) / kNsPerSec;
   std::string name;
   {
     std::lock_guard lock(pending_mutex_);
@@ -749,7 +749,7 @@ nlohmann::json Engine::stats_json() const {
       {"output_fps", out > 1 && span > 0 ? static_cast<double>(out - 1) / span : 0.0},
       {"configured_fps", options_.config.output.fps},
       {"latency_ms", static_cast<double>(last_latency_ns_.load()) / 1e6},
-      {"uptime_s", static_cast<double>(monotonic_now_ns() - started_ns_) / kNsPerSec},
+      {"uptime_s", static_cast<double>(monotonic_now_ns() - started_ns_.load()) / kNsPerSec},
   };
 }
 

@@ -152,7 +152,7 @@ class Engine {
   std::atomic<bool> finished_{false};
   std::atomic<bool> ready_{false};
   std::atomic<bool> camera_ok_{false};
-  TimestampNs started_ns_ = 0;
+  std::atomic<TimestampNs> started_ns_{0};  // set by start(); the control thread reads it
   std::atomic<TimestampNs> first_out_ns_{0};
   std::atomic<TimestampNs> last_out_ns_{0};
   std::atomic<TimestampNs> last_latency_ns_{0};
