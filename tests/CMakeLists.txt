@@ -65,11 +65,13 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.cmake)
 # programs it runs; ccache keeps a rebuild short) and fails on any report. sanitize.asan:
 # AddressSanitizer, LeakSanitizer and UBSan over every unit and CLI test; sanitize.tsan:
 # ThreadSanitizer over the IPC server, the pipeline and the CLI tests that run the engine.
-# The TIMEOUTs cover a build with a cold cache on a loaded machine.
+# The TIMEOUTs cover a build with a cold cache on a loaded machine. They are the longest
+# tests (asan ~15 min, tsan ~7 min on a quiet machine, mostly one core each): a high COST
+# starts them first, so the rest of the suite runs beside them.
 foreach(mode asan tsan)
   add_test(NAME sanitize.${mode} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sanitize/run.sh ${mode})
   set_tests_properties(sanitize.${mode} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}"
-                       TIMEOUT 3600 LABELS sanitize RESOURCE_LOCK guise_sanitize)
+                       TIMEOUT 3600 LABELS sanitize COST 100000)
 endforeach()
 
 # End to end: the real v4l2loopback module in a qemu guest (tests/e2e/vm, docs/testing.md),
