@@ -99,6 +99,15 @@ switch_camera() {  # W H RETRY_S: a new producer at another size. v4l2loopback k
   CAM_PID=
   return 1
 }
+wait_camera_ready() {  # FILE: until the producer started with --ready FILE streams
+  local end=$(($(date +%s) + DEVICE_WAIT_S))
+  until [ -f "$1" ]; do
+    kill -0 "$CAM_PID" 2>/dev/null || { note "the camera producer exited"; return 1; }
+    [ "$(date +%s)" -lt $end ] || { timed_out "the camera producer to stream" $DEVICE_WAIT_S; return 1; }
+    sleep 0.2
+  done
+  note "camera producer streams $(cat "$1")"
+}
 stop_camera() {
   [ -n "$CAM_PID" ] || return 0
   kill "$CAM_PID" 2>/dev/null
@@ -163,6 +172,8 @@ check_camera_followed() {  # WHAT: the daemon reads the camera again (guisectl s
     sleep 1
   done
   check "the daemon follows the camera again $1 (guisectl status: camera ${state:-?})" test "$state" = ok
+  [ "$state" = ok ] ||
+    note "the daemon's last camera lines: $(grep 'camera' "$R/guised.$DAEMON_RUNS.log" | tail -4 | tr '\n' '|')"
 }
 
 # --- consumers --------------------------------------------------------------------------
