@@ -203,8 +203,14 @@ Result<void> Pipeline::set_transfer(float alpha, float pose_damping) {
 }
 
 void Pipeline::acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t) {
+  acquire(std::span<const cv::Rect>(&box, 1), gray, t);
+}
+
+void Pipeline::acquire(std::span<const cv::Rect> boxes, const cv::Mat& gray, TimestampNs t) {
   if (gray.size() != gray_.size()) return;  // a frame of the camera's previous size
-  face_ = tracker_.acquire(gray, box, t);
+  // Not necessarily the first box: a background face is not taken while the user is
+  // briefly hidden (track::FaceChoiceOptions).
+  face_ = tracker_.acquire_best(gray, boxes, t);
 }
 
 Result<RenderedFrame> Pipeline::acquire_frame(TimestampNs timestamp) {

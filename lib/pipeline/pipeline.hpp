@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -95,7 +96,11 @@ class Pipeline {
   /// \brief Starts tracking from a detector box found in \p gray (tracking-image pixels).
   /// Ignored when \p gray is not the size of the current tracking image: the detector
   /// looked at a frame from before the camera switched resolution.
+  /// The tracker may decline the box: a small face elsewhere while the user was lost
+  /// only briefly (track::Tracker::acquire_best()).
   void acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t);
+  /// \brief The same with every box the detector found: the tracker picks the user's.
+  void acquire(std::span<const cv::Rect> boxes, const cv::Mat& gray, TimestampNs t);
 
   const std::string& avatar_name() const { return avatar_->name; }
   /// \brief The tracker's aligner, fixed at creation: fit() is const and reentrant, so

@@ -40,6 +40,8 @@ class Reinitializer {
   bool has_template() const { return !fine_.empty(); }
   void reset() { fine_.release(); coarse_.release(); }
   const cv::Rect2f& box() const { return box_; }
+  /// \brief The fine-level template (template_px square; empty without one).
+  const cv::Mat& appearance() const { return fine_; }
 
  private:
   ReinitOptions options_;

@@ -71,6 +71,21 @@ void Tracker::reset() {
   point_filter_.reset();
   gaze_filter_.reset();
   motion_px_ = 0.f;
+  lost_.reset();
+}
+
+void Tracker::lose(TimestampNs t) {
+  // Remember the user as last seen confidently; a failed re-acquisition keeps the
+  // memory (and the time) of the first loss.
+  if (tracking_ && have_last_) {
+    LostFace f;
+    f.box = box_from_shape(last_raw_);
+    reinit_.appearance().copyTo(f.appearance);
+    f.lost_ns = t;
+    lost_ = std::move(f);
+  }
+  tracking_ = false;
+  reinit_.reset();
 }
 
 std::optional<cv::Rect2f> Tracker::last_box() const {
@@ -108,8 +123,7 @@ FaceState Tracker::track(const cv::Mat& gray, TimestampNs t) {
   if (!tracking_ || !reinit_.has_template()) return fail("no-face", t);
   const ReinitResult r = reinit_.search(gray, motion_px_);
   if (!r.found || r.score < options_.min_ncc) {
-    tracking_ = false;
-    reinit_.reset();
+    lose(t);
     return fail("lost", t);
   }
   Shape2D seed = last_raw_;
@@ -158,19 +172,28 @@ FaceState Tracker::process(const cv::Mat& gray, TimestampNs t) {
     s.reason = s.reason + "+no-face";
     return s;
   }
-  // Keep the person we were tracking: the box overlapping the last face, else the largest.
-  std::size_t pick = 0;
-  if (have_last_) {
-    const cv::Rect2f last = box_from_shape(last_raw_);
-    float best = 0.3f;
-    for (std::size_t i = 0; i < boxes.size(); ++i) {
-      const cv::Rect2f b(boxes[i]);
-      const float inter = (b & last).area();
-      const float iou = inter / (b.area() + last.area() - inter);
-      if (iou > best) { best = iou; pick = i; }
-    }
+  FaceState a = acquire_best(gray, boxes, t);
+  if (!a.ok && a.reason == "other-face" && s.reason != "no-face") a.reason = s.reason + "+other-face";
+  return a;
+}
+
+FaceState Tracker::acquire_best(const cv::Mat& gray, std::span<const cv::Rect> boxes,
+                                TimestampNs t) {
+  FaceState bad;
+  if (!valid_input(gray, bad)) {
+    bad.timestamp_ns = t;
+    return bad;
   }
-  return acquire(gray, boxes[pick], t);
+  const LostFace* lost = lost_face();
+  // While the user was lost only briefly, only a face that could be the user is taken.
+  const bool holding =
+      lost != nullptr && t >= lost->lost_ns &&
+      static_cast<double>(t - lost->lost_ns) < 1e9 * static_cast<double>(options_.face_choice.hold_s);
+  const std::vector<FaceCandidate> c = score_faces(gray, boxes, lost, options_.face_choice);
+  for (const FaceCandidate& f : c) {
+    if (!holding || f.plausible) return acquire(gray, f.box, t);
+  }
+  return fail(c.empty() ? "no-face" : "other-face", t);
 }
 
 FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource source,
@@ -211,8 +234,7 @@ FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource s
     s.ok = false;
     s.reason = reason;
     s.points = raw;
-    tracking_ = false;
-    reinit_.reset();
+    lose(t);
     return s;
   }
   (void)ncc;
@@ -225,6 +247,7 @@ FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource s
   last_raw_ = raw;
   have_last_ = true;
   tracking_ = true;
+  lost_.reset();
   reinit_.update(gray, box_from_shape(raw));
 
   float dt = options_.frame_interval_s;

@@ -12,6 +12,7 @@
 #include "track/aligner.hpp"
 #include "track/detector.hpp"
 #include "track/face_state.hpp"
+#include "track/face_choice.hpp"
 #include "track/failure_detector.hpp"
 #include "track/landmark_smoother.hpp"
 #include "track/one_euro.hpp"
@@ -30,6 +31,7 @@ struct TrackerOptions {
   std::filesystem::path predictor_path = kDefaultPredictorPath;
   std::filesystem::path model_dir;  ///< empty: default_model_dir()
   DetectorOptions detector;
+  FaceChoiceOptions face_choice;  ///< which detected face is the user's
   ReinitOptions reinit;
   ShapeFitOptions shape_fit;
   LandmarkSmoothingOptions point_smoothing;
@@ -66,8 +68,14 @@ class Tracker {
   FaceState track(const cv::Mat& gray, TimestampNs t);
   /// \brief Starts tracking from a detector box in \p gray (two-pass fit).
   FaceState acquire(const cv::Mat& gray, const cv::Rect& box, TimestampNs t);
-  /// \brief track(), and when it has no face, detection on the same frame then acquire().
-  /// Several faces: the one overlapping the last tracked face, else the largest.
+  /// \brief Starts tracking from the best of several detector boxes found in \p gray
+  /// (score_faces(): size, sharpness, centrality and, after a loss, agreement with the
+  /// user's last face). While the user was lost less than FaceChoiceOptions::hold_s ago,
+  /// faces that are not plausibly the user are not taken: ok=false, reason "other-face".
+  /// No boxes: ok=false, reason "no-face".
+  FaceState acquire_best(const cv::Mat& gray, std::span<const cv::Rect> boxes, TimestampNs t);
+  /// \brief track(), and when it has no face, detection on the same frame then
+  /// acquire_best().
   FaceState process(const cv::Mat& gray, TimestampNs t);
 
   bool needs_detection() const { return !tracking_; }
@@ -82,6 +90,9 @@ class Tracker {
   void reset();
   /// \brief The last confident face box (detector convention), if any.
   std::optional<cv::Rect2f> last_box() const;
+  /// \brief What is remembered of the user since the face was lost (null while tracking,
+  /// after reset(), and once a face was acquired again).
+  const LostFace* lost_face() const { return lost_ ? &*lost_ : nullptr; }
 
   Detector& detector() { return detector_; }
   /// \brief Second dlib passes run by track() so far (for benchmarks and tuning).
@@ -97,6 +108,7 @@ class Tracker {
   FaceState finish(const cv::Mat& gray, const Shape2D& raw, TrackSource source, TimestampNs t,
                    float ncc);
   FaceState fail(const char* reason, TimestampNs t);
+  void lose(TimestampNs t);  // drops the track, remembering the user's face
 
   TrackerOptions options_;
   std::shared_ptr<const Aligner> aligner_;
@@ -116,6 +128,7 @@ class Tracker {
   TimestampNs last_t_ = 0;
   bool have_t_ = false;
   std::int64_t second_passes_ = 0;
+  std::optional<LostFace> lost_;
   FailureFeature feature_;
   cv::Mat scratch_;
 };
