@@ -56,6 +56,46 @@ transfer::TransferOptions transfer_options(const Settings& settings) {
   return o;
 }
 
+// The lids' opening of eye \p e (0: points 36-41, 1: 42-47) across the corner line, per
+// corner distance, and the eye's frame.
+struct Lids {
+  cv::Point2f down;  // unit, perpendicular to the corner line, down the face
+  float corner = 0;  // corner distance, pixels
+  float opening[2] = {0, 0};  // pairs (b+1, b+5) and (b+2, b+4), pixels along down
+};
+Lids lids_of(const avatar::Landmarks& p, int e) {
+  const int b = 36 + 6 * e;
+  const cv::Point2f c0(p(b, 0), p(b, 1)), c1(p(b + 3, 0), p(b + 3, 1));
+  Lids l;
+  l.corner = std::hypot(c1.x - c0.x, c1.y - c0.y);
+  if (!(l.corner > 1e-3f)) return l;
+  const cv::Point2f x = (c1 - c0) * (1.f / l.corner);
+  l.down = {-x.y, x.x};
+  for (int k = 0; k < 2; ++k) {
+    const cv::Point2f up(p(b + 1 + k, 0), p(b + 1 + k, 1)), lo(p(b + 5 - k, 0), p(b + 5 - k, 1));
+    l.opening[k] = (lo - up).dot(l.down);
+  }
+  return l;
+}
+
+// Scales the lids' opening of \p target about the avatar's own (\p neutral), per corner
+// distance, by \p gain: both lids move, half each, and never cross.
+void amplify_lids(avatar::Landmarks& target, const avatar::Landmarks& neutral, float gain) {
+  for (int e = 0; e < 2; ++e) {
+    const Lids t = lids_of(target, e), n = lids_of(neutral, e);
+    if (!(t.corner > 1e-3f) || !(n.corner > 1e-3f)) continue;
+    const int b = 36 + 6 * e;
+    for (int k = 0; k < 2; ++k) {
+      const float rest = n.opening[k] / n.corner, now = t.opening[k] / t.corner;
+      const float want = std::max(0.f, rest + gain * (now - rest)) * t.corner;
+      const float half = 0.5f * (want - t.opening[k]);
+      if (!std::isfinite(half)) continue;
+      target(b + 1 + k, 0) -= half * t.down.x, target(b + 1 + k, 1) -= half * t.down.y;
+      target(b + 5 - k, 0) += half * t.down.x, target(b + 5 - k, 1) += half * t.down.y;
+    }
+  }
+}
+
 template <typename M>
 M lerp(const M& a, const M& b, float t) {
   return a + (b - a) * t;
@@ -224,6 +264,11 @@ Result<RenderedFrame> Pipeline::acquire_frame(TimestampNs timestamp) {
 void Pipeline::drive_from_face(const track::FaceState& face) {
   // Shape transfer (eq. 12 + head pose) gives avatar-image pixels; frame them.
   input_.target = renderer_->to_output(transfer_.apply(face));
+  // A photo's eye, warped, shows less of the lids' motion than its points make: the iris
+  // and the lashes stay where they were drawn (docs/rendering.md, "Eyes on photos").
+  if (renderer_->photo() && settings_.photo_lid_gain != 1.f) {
+    amplify_lids(input_.target, renderer_->neutral_target(), settings_.photo_lid_gain);
+  }
   for (int e = 0; e < 2; ++e) {
     const auto& eye = face.eyes[e];
     // The tracker's smoothed relative pupil: pupil_px is unsmoothed and belongs to the

@@ -48,6 +48,10 @@ struct Settings {
   /// Per-frame fraction of the way back to the neutral pose once the face is lost
   /// (0.2: about 90% after 10 frames, a third of a second at 30 fps).
   float ease_to_neutral = 0.2f;
+  /// On a photo avatar, the lids' opening about the avatar's own is scaled by this (1: as
+  /// the transfer gives it). 2: an independent landmarker then reads the photo's lids
+  /// moving as much as the driver's (docs/rendering.md, "Eyes on photos").
+  float photo_lid_gain = 2.f;
 };
 
 /// \brief One frame, end to end, synchronously: camera frame -> tracker (face state) ->

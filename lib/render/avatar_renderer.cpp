@@ -282,10 +282,12 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   cv::Mat framed = compose_framed(src, matte, m_src, options_.output, *mesh, background);
   // A drawing keeps its hard-edged mouth (its style); a photo's fades in under the lips.
   OralCavityOptions oral = options_.oral;
-  if (is_drawing(src)) oral.feather = 0;
+  const bool drawing = is_drawing(src);
+  if (drawing) oral.feather = 0;
 
   // Commit: nothing below refuses the avatar.
   oral_ = oral;
+  photo_ = !drawing;
   framing_ = m;
   framed_ = framed;
   texture_ = framed.clone();

@@ -115,6 +115,8 @@ class AvatarRenderer {
   RenderInput neutral_input() const;
   /// \brief The avatar's 68 points framed into the output.
   const avatar::Landmarks& neutral_target() const { return framed_points_; }
+  /// \brief Whether the avatar is a photo (not a drawing on a flat ground, is_drawing()).
+  bool photo() const { return photo_; }
   /// \brief \p avatar_points (avatar image pixels, e.g. the transfer's shape) mapped into
   /// the output frame with framing(): what RenderInput::target wants.
   avatar::Landmarks to_output(const avatar::Landmarks& avatar_points) const;
@@ -173,6 +175,7 @@ class AvatarRenderer {
   cv::Mat framed_;   // the framed avatar image (the neutral frame)
   cv::Mat texture_;  // framed_ with the irises removed: what the warp samples
   avatar::Landmarks framed_points_;
+  bool photo_ = false;
   cv::Scalar interior_colour_;
   std::vector<cv::Point2f> targets_;
   TextureSynth texture_synth_;

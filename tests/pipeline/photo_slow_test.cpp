@@ -13,6 +13,8 @@
 #include "avatar/import.hpp"
 #include "core/pixel_format.hpp"
 #include "eval/quality.hpp"
+#include "io/open.hpp"
+#include "pipeline/pipeline.hpp"
 #include "render/framing.hpp"
 #include "support/data.hpp"
 
@@ -199,6 +201,63 @@ TEST(Photo, TheDriversFaceNeverReappears) {
     std::printf("[ measured ] %s: max privacy NCC %.3f\n", av.name.c_str(), worst);
     EXPECT_LT(worst, kMaxPhotoPrivacyNcc) << av.name;
   }
+}
+
+// The lids' opening of eye 0 (points 37/41 across the 36-39 corner line), per corner
+// distance.
+double lid_opening(const avatar::Landmarks& p) {
+  const cv::Point2f c0(p(36, 0), p(36, 1)), c1(p(39, 0), p(39, 1));
+  const cv::Point2f x = (c1 - c0) * (1.f / std::hypot(c1.x - c0.x, c1.y - c0.y));
+  const cv::Point2f down(-x.y, x.x);
+  const cv::Point2f up(p(37, 0), p(37, 1)), lo(p(41, 0), p(41, 1));
+  return (lo - up).dot(down) / std::hypot(c1.x - c0.x, c1.y - c0.y);
+}
+
+// The shown lids' openings minus the avatar's own (\p rest), one per clip frame, at a lid
+// gain.
+std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double* rest_out = nullptr) {
+  Settings s;
+  s.output = {320, 240, 30, PixelFormat::kI420};
+  s.photo_lid_gain = gain;
+  std::vector<double> motion;
+  auto p = pipeline::Pipeline::create(s);
+  EXPECT_TRUE(p.ok()) << p.error().message;
+  if (!p) return motion;
+  EXPECT_TRUE((*p)->use_avatar(avatar).ok());
+  EXPECT_TRUE((*p)->neutral().ok());
+  const double rest = lid_opening((*p)->shown().target);
+  if (rest_out) *rest_out = rest;
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  EXPECT_TRUE(src.ok());
+  if (!src) return motion;
+  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
+    EXPECT_TRUE((*p)->process(*cam).ok());
+    motion.push_back((*p)->face().ok ? lid_opening((*p)->shown().target) - rest : 0.0);
+  }
+  return motion;
+}
+
+// A photo's lids move twice as far from their rest as the transfer makes them, and never
+// cross; a drawing's move as the transfer makes them.
+TEST(Photo, LidGainScalesAPhotosLidsOnly) {
+  const Photos& ph = photos();
+  ASSERT_EQ(ph.avatars.size(), 3u);
+  double rest = 0;
+  const auto one = lid_motion(ph.avatars[1], 1.f, &rest), two = lid_motion(ph.avatars[1], 2.f);
+  ASSERT_EQ(one.size(), two.size());
+  ASSERT_EQ(one.size(), static_cast<std::size_t>(kClipFrames));
+  int moved = 0;
+  for (std::size_t i = 0; i < one.size(); ++i) {
+    EXPECT_GE(two[i], -rest - 1e-4) << "frame " << i << ": the lids crossed";
+    if (std::abs(one[i]) < 0.01 || 2 * one[i] < -rest) continue;  // still, or shut
+    ++moved;
+    EXPECT_GT(two[i] / one[i], 1.9) << "frame " << i;
+    EXPECT_LT(two[i] / one[i], 2.1) << "frame " << i;
+  }
+  EXPECT_GE(moved, kClipFrames / 4) << "the driver's lids barely moved";
+  auto mask = avatar::make_builtin_avatar("mask");
+  ASSERT_TRUE(mask.ok());
+  EXPECT_EQ(lid_motion(*mask, 1.f), lid_motion(*mask, 2.f)) << "a drawing's lids are not scaled";
 }
 
 }  // namespace

@@ -98,6 +98,7 @@ Result<avatar::Avatar> astronaut_crop() {
 // Targets for a colour photo with readable eyes (docs/rendering.md, "Quality").
 constexpr double kPhotoMinMouth = 0.90;
 constexpr double kPhotoMinEyes = 0.75;
+constexpr double kPhotoEyesFloor = 0.68;  // measured 0.709 (astronaut), 0.711 (its crop)
 constexpr double kPhotoMinGaze = 0.5;
 constexpr double kPhotoMinDarkness = 0.5;
 
@@ -155,7 +156,7 @@ Scores quality_of(const avatar::Avatar& av) {
   return q;
 }
 
-// Not asserted (not met, see docs/rendering.md): eyes >= 0.7 (0.36: the landmarker barely
+// Not asserted (not met, see docs/rendering.md): eyes >= 0.7 (0.50: the landmarker barely
 // sees takeo's narrow eyes behind glasses, on the naive puppet too: 0.23).
 TEST(Quality, TakeoFollowsTheDriver) {
   auto av = takeo();
@@ -170,14 +171,16 @@ TEST(Quality, TakeoFollowsTheDriver) {
 }
 
 // Every target for a colour photo but the eyes: the shape's lids follow the driver, but
-// the independent landmarker reads the rendered lids at r = 0.6 (docs/rendering.md).
+// the independent landmarker reads the rendered lids at r = 0.71 (0.6 before the photo lid
+// gain; docs/rendering.md, "Eyes on photos"). Held to that, below the 0.75 target.
 void expect_photo_follows_the_driver(Result<avatar::Avatar> av) {
   ASSERT_TRUE(av.ok()) << av.error().message;
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
   EXPECT_GE(q.mouth, kPhotoMinMouth);
-  // Not asserted (not met, docs/rendering.md): eyes >= kPhotoMinEyes; 0.6 measured.
+  // Not met (docs/rendering.md): eyes >= kPhotoMinEyes; held to what it measures.
   (void)kPhotoMinEyes;
+  EXPECT_GE(q.eyes, kPhotoEyesFloor) << "the lids must move as the driver's";
   EXPECT_GE(q.roll, kMinRoll);
   EXPECT_GE(q.yaw, kMinYaw);
   EXPECT_GE(q.gaze, kPhotoMinGaze) << "the pupils must follow the driver's";
