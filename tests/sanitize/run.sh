@@ -7,8 +7,8 @@
 #   tsan  ThreadSanitizer: the threaded code: the IPC server's and the pipeline's unit tests
 #         (deferred detection), and the CLI tests that run the daemon's engine (capture,
 #         processing, detection and output threads, control hand-over, reload, stalls).
-# Only what the run needs is built (no benchmarks, no slow tests, no training tools), and the
-# model rebuilds (*.CommittedFileIsWhatTheToolBuilds) are left to the plain build. Every
+# Only what the run needs is built (no benchmarks, no slow tests, no training tools): the
+# model rebuilds (*.CommittedFileIsWhatTheToolBuilds) are slow tests, the plain build's. Every
 # process writes its reports to BUILD/sanitize/MODE/reports/; the run fails when a test
 # fails or when any report was written, also from a process whose exit status a test
 # expected to be an error. Registered as ctest sanitize.asan and sanitize.tsan (label
@@ -79,10 +79,7 @@ for b in "${unit_bins[@]}"; do
   bin=$dir/tests/$b
   say "$b"
   status=0
-  # The committed models' byte-for-byte rebuilds run the training tools' code over the whole
-  # clip (a minute each in the plain build, several under a sanitizer): the plain build's.
-  "$bin" --gtest_brief=1 --gtest_filter='-*.CommittedFileIsWhatTheToolBuilds' \
-    >"$reports/$b.log" 2>&1 || status=$?
+  "$bin" --gtest_brief=1 >"$reports/$b.log" 2>&1 || status=$?
   case $status in
     0) ;;
     77) say "$b skipped" ;;

@@ -7,7 +7,6 @@
 
 #include "support/data.hpp"
 #include "track/pts.hpp"
-#include "models/training_data.hpp"
 
 namespace guise::track {
 namespace {
@@ -26,14 +25,6 @@ ShapeModel model() {
   auto m = parse_shape_model(committed("shape_model.txt"), "models/shape_model.txt");
   EXPECT_TRUE(m.ok()) << (m.ok() ? "" : m.error().message);
   return m.value();
-}
-
-TEST(ShapeModel, CommittedFileIsWhatTheToolBuilds) {
-  auto inputs = shape_model_inputs(default_data_dir());
-  ASSERT_TRUE(inputs.ok()) << inputs.error().message;
-  EXPECT_EQ(serialize_shape_model(build_shape_model(inputs.value())), committed("shape_model.txt"))
-      << "models/shape_model.txt is stale: rebuild it with build/models/build_shape_model "
-         "--out models/shape_model.txt";
 }
 
 TEST(ShapeModel, IsBilaterallySymmetric) {

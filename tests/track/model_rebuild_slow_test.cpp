@@ -1,0 +1,60 @@
+// The committed tracking models built again from the registry data by the tools' own
+// code (models/), compared byte for byte: the shape model (seconds) and the failure
+// detector's SVM (about a minute). Label slow: `scripts/test --quick` leaves these out.
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "models/failure_training.hpp"
+#include "models/training_data.hpp"
+#include "support/data.hpp"
+#include "track/aligner.hpp"
+#include "track/detector.hpp"
+#include "track/failure_detector.hpp"
+#include "track/shape_model.hpp"
+
+namespace guise::track {
+namespace {
+
+std::string committed(const char* name) {
+  std::ifstream in(guise::test::source_dir() / "models" / name, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+TEST(ShapeModel, CommittedFileIsWhatTheToolBuilds) {
+  auto inputs = shape_model_inputs(default_data_dir());
+  ASSERT_TRUE(inputs.ok()) << inputs.error().message;
+  EXPECT_EQ(serialize_shape_model(build_shape_model(inputs.value())), committed("shape_model.txt"))
+      << "models/shape_model.txt is stale: rebuild it with build/models/build_shape_model "
+         "--out models/shape_model.txt";
+}
+
+// Retrains the SVM from the registry data (about a minute) and compares bytes.
+TEST(FailureDetector, CommittedFileIsWhatTheToolBuilds) {
+  auto shape = parse_shape_model(committed("shape_model.txt"), "models/shape_model.txt");
+  ASSERT_TRUE(shape.ok());
+  auto aligner = Aligner::load();
+  ASSERT_TRUE(aligner.ok()) << aligner.error().message;
+  auto images = failure_training_images(default_data_dir());
+  ASSERT_TRUE(images.ok()) << images.error().message;
+  DetectorOptions o;
+  o.fallback_full_resolution = true;
+  Detector det(o);
+  FailureTrainingReport rep;
+  const FailureModel m = train_failure_detector(images.value(), failure_reference_shape(shape->mean),
+                                                *aligner.value(), det, kFailureTrainingSeed, &rep);
+  std::printf("failure SVM: train %d pos / %d neg, held out %d pos / %d neg; threshold accepts "
+              "%.1f%% of held-out positives, rejects %.1f%% of held-out negatives\n",
+              rep.train_pos, rep.train_neg, rep.held_pos, rep.held_neg, 100 * rep.held_pos_accept,
+              100 * rep.held_neg_reject);
+  EXPECT_EQ(serialize_failure_model(m), committed("failure_svm.txt"))
+      << "models/failure_svm.txt is stale: rebuild it with build/models/train_failure_detector "
+         "--shape-model models/shape_model.txt --out models/failure_svm.txt";
+}
+
+}  // namespace
+}  // namespace guise::track
