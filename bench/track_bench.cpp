@@ -1,6 +1,7 @@
 // Tracker speed at 640x480 (the daemon's tracking size), one core:
-//   BM_TrackStep            the whole per-frame step (re-init + fit + 3D + failure check +
-//                           pupils + smoothing) in steady state
+//   BM_TrackStep            the whole per-frame step (scene-cut check + re-init + fit + 3D +
+//                           failure check + pupils + smoothing) in steady state
+//   BM_TrackStepWithoutCutCheck  the same with the scene-cut check off
 //   BM_DetectAndFitEveryFrame  the naive alternative: HOG detection + 68-point fit per frame
 //   BM_Detect               detection when lost
 //   BM_Fit, BM_NccSearch, BM_ShapeFit  the parts
@@ -44,21 +45,32 @@ const std::vector<cv::Mat>& frames() {
   return f;
 }
 
+Tracker make(const TrackerOptions& o) {
+  auto r = Tracker::create(o);
+  if (!r) {
+    std::fprintf(stderr, "track_bench: %s\n", r.error().message.c_str());
+    std::exit(66);
+  }
+  return std::move(r.value());
+}
+
 Tracker& tracker() {
+  static Tracker t = make({});
+  return t;
+}
+
+// The same without the scene-cut check (its cost on the frame path is the difference).
+Tracker& tracker_without_cut_check() {
   static Tracker t = [] {
-    auto r = Tracker::create();
-    if (!r) {
-      std::fprintf(stderr, "track_bench: %s\n", r.error().message.c_str());
-      std::exit(66);
-    }
-    return std::move(r.value());
+    TrackerOptions o;
+    o.scene_cut_ncc = 0.f;
+    return make(o);
   }();
   return t;
 }
 
-void BM_TrackStep(benchmark::State& state) {
+void track_step(benchmark::State& state, Tracker& t) {
   const auto& f = frames();
-  Tracker& t = tracker();
   t.reset();
   std::size_t i = 0;
   (void)t.process(f[0], 0);
@@ -79,7 +91,12 @@ void BM_TrackStep(benchmark::State& state) {
   state.counters["second_pass_rate"] =
       static_cast<double>(t.second_passes() - passes0) / static_cast<double>(std::max<std::int64_t>(n, 1));
 }
+void BM_TrackStep(benchmark::State& state) { track_step(state, tracker()); }
 BENCHMARK(BM_TrackStep)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+void BM_TrackStepWithoutCutCheck(benchmark::State& state) {
+  track_step(state, tracker_without_cut_check());
+}
+BENCHMARK(BM_TrackStepWithoutCutCheck)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_DetectAndFitEveryFrame(benchmark::State& state) {
   const auto& f = frames();

@@ -5,6 +5,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include <opencv2/imgproc.hpp>
+
 #include "track/pupils.hpp"
 
 namespace guise::track {
@@ -12,6 +14,8 @@ namespace guise::track {
 namespace {
 constexpr float kMotionDecay = 0.7f;      // per frame, of the recent-motion estimate
 constexpr float kConfidenceScale = 0.15f;  // SVM margin that moves confidence 0.5 -> 0.73
+constexpr int kThumbW = 32, kThumbH = 24;    // scene-cut thumbnail
+constexpr int kThumbShift = 4;               // its search radius, thumbnail pixels
 
 float eye_distance(const Shape2D& s) { return (s.row(45) - s.row(36)).norm(); }
 }  // namespace
@@ -74,6 +78,47 @@ void Tracker::reset() {
   lost_.reset();
 }
 
+bool Tracker::scene_cut(const cv::Mat& gray) {
+  // The thumbnail: every 5th pixel of a 640x480 frame (nearest), then 4x4 block means.
+  // An area resize of the whole frame would cost ~0.1 ms, 6% of the step.
+  std::swap(thumb_, last_thumb_);
+  cv::resize(gray, thumb_sample_, cv::Size(4 * kThumbW, 4 * kThumbH), 0, 0, cv::INTER_NEAREST);
+  cv::resize(thumb_sample_, thumb_, cv::Size(kThumbW, kThumbH), 0, 0, cv::INTER_AREA);
+  thumb_ncc_ = 1.f;
+  if (last_thumb_.size() != thumb_.size() || options_.scene_cut_ncc <= 0.f) return false;
+  // Two flat frames (a lens cap, a black screen) are the same scene; one flat and one not
+  // is a change.
+  constexpr int n = kThumbW * kThumbH;
+  const std::uint8_t* a = thumb_.ptr<std::uint8_t>();
+  const std::uint8_t* b = last_thumb_.ptr<std::uint8_t>();
+  std::int64_t sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+  for (int i = 0; i < n; ++i) {
+    const int x = a[i], y = b[i];
+    sa += x, sb += y, saa += x * x, sbb += y * y, sab += x * y;
+  }
+  const double va = static_cast<double>(saa) - static_cast<double>(sa) * sa / n;
+  const double vb = static_cast<double>(sbb) - static_cast<double>(sb) * sb / n;
+  const double cab = static_cast<double>(sab) - static_cast<double>(sa) * sb / n;
+  constexpr double kFlat = n * 4.0;  // grey-level variance 4
+  if (va < kFlat && vb < kFlat) return false;
+  if (va < kFlat || vb < kFlat) {
+    thumb_ncc_ = 0.f;
+    return thumb_ncc_ < options_.scene_cut_ncc;
+  }
+  thumb_ncc_ = static_cast<float>(cab / std::sqrt(va * vb));
+  if (thumb_ncc_ >= options_.scene_cut_ncc) return false;
+  // Low as it stands: the last thumbnail's centre, searched +-kThumbShift thumbnail
+  // pixels in this one, so the whole image shifting (a camera knocked, 80 px at
+  // 640x480) is not a new scene. Only here, ~20 us more.
+  const cv::Mat centre = last_thumb_(cv::Rect(kThumbShift, kThumbShift, kThumbW - 2 * kThumbShift,
+                                              kThumbH - 2 * kThumbShift));
+  cv::matchTemplate(thumb_, centre, thumb_match_, cv::TM_CCOEFF_NORMED);
+  double best = 0.0;
+  cv::minMaxLoc(thumb_match_, nullptr, &best);
+  if (std::isfinite(best)) thumb_ncc_ = std::max(thumb_ncc_, static_cast<float>(best));
+  return thumb_ncc_ < options_.scene_cut_ncc;
+}
+
 void Tracker::lose(TimestampNs t) {
   // Remember the user as last seen confidently; a failed re-acquisition keeps the
   // memory (and the time) of the first loss.
@@ -120,7 +165,16 @@ FaceState Tracker::track(const cv::Mat& gray, TimestampNs t) {
     bad.timestamp_ns = t;
     return bad;
   }
+  const bool cut = scene_cut(gray);
   if (!tracking_ || !reinit_.has_template()) return fail("no-face", t);
+  if (cut) {
+    // Another scene (a cut, the camera switched): the last face says nothing about
+    // where the user is now, so no hold either.
+    ++scene_cuts_;
+    lose(t);
+    lost_.reset();
+    return fail("scene-cut", t);
+  }
   const ReinitResult r = reinit_.search(gray, motion_px_);
   if (!r.found || r.score < options_.min_ncc) {
     lose(t);

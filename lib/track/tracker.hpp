@@ -46,6 +46,14 @@ struct TrackerOptions {
   /// fraction of its side from the seed box (a second dlib pass, ~1.6-5 ms).
   float second_pass_shift = 0.04f;
   float frame_interval_s = 1.f / 30.f;  ///< dt when timestamps are missing or not increasing
+  /// A scene cut: the NCC of the previous frame's 32x24 grey thumbnail (its centre,
+  /// searched +-4 thumbnail pixels, so a whole-image shift of up to 80 px at 640x480 is
+  /// no cut) with this frame's falls below this. The track is dropped (reason
+  /// "scene-cut") and the face detected afresh, without the hold of FaceChoiceOptions.
+  /// The carphone clip keeps >= 0.99 frame to frame (and its frames jumping 40-80 px
+  /// stay above after the shift search); cuts between registry images give <= 0.44.
+  /// 0 turns the check off.
+  float scene_cut_ncc = 0.6f;
 };
 
 /// \brief The face tracker of §IV: NCC re-initialisation, 68-point alignment, robust
@@ -97,6 +105,10 @@ class Tracker {
   Detector& detector() { return detector_; }
   /// \brief Second dlib passes run by track() so far (for benchmarks and tuning).
   std::int64_t second_passes() const { return second_passes_; }
+  /// \brief Scene cuts that dropped a track so far.
+  std::int64_t scene_cuts() const { return scene_cuts_; }
+  /// \brief NCC of the last frame's thumbnail with the one before (1: none before).
+  float scene_similarity() const { return thumb_ncc_; }
   const ShapeModel& shape_model() const { return shape_model_; }
   const FailureModel& failure_model() const { return failure_model_; }
   const Aligner& aligner() const { return *aligner_; }
@@ -108,6 +120,7 @@ class Tracker {
   FaceState finish(const cv::Mat& gray, const Shape2D& raw, TrackSource source, TimestampNs t,
                    float ncc);
   FaceState fail(const char* reason, TimestampNs t);
+  bool scene_cut(const cv::Mat& gray);  // updates the thumbnails; true on a cut
   void lose(TimestampNs t);  // drops the track, remembering the user's face
 
   TrackerOptions options_;
@@ -129,6 +142,10 @@ class Tracker {
   bool have_t_ = false;
   std::int64_t second_passes_ = 0;
   std::optional<LostFace> lost_;
+  std::int64_t scene_cuts_ = 0;
+  cv::Mat thumb_, last_thumb_;  // 32x24 grey thumbnails of this and the last frame
+  cv::Mat thumb_sample_, thumb_match_;
+  float thumb_ncc_ = 1.f;       // between them (1 without a last one)
   FailureFeature feature_;
   cv::Mat scratch_;
 };
