@@ -198,17 +198,57 @@ class PipewireSink final : public Sink {
     }
     const std::uint64_t seq = sequence_++;  // one per tick: a consumer sees what it missed
     if (state_.load() != State::kStreaming) return {};
+    // The format as negotiated now (the loop thread changes it under the lock), then the
+    // conversion outside the lock, so the loop's own work never waits for it (~1.5 ms at
+    // 1280x720); a frame converted for a format renegotiated meanwhile is dropped.
     pw_thread_loop_lock(loop_);
-    Result<void> r = fill(frame, seq);
+    const Negotiated want{spa_format_.load(), width_, height_, size_};
+    pw_thread_loop_unlock(loop_);
+    if (want.format == 0) return {};
+    if (want.width != bgr.cols || want.height != bgr.rows) {
+      dropped_.fetch_add(1);  // negotiated at another size than the sink's: nothing fits
+      return {};
+    }
+    const std::uint8_t* bytes = ready_yuyv(frame, want);
+    if (bytes == nullptr) {
+      staging_.resize(want.size);
+      convert(frame, want, std::span<std::uint8_t>(staging_.data(), want.size));
+      bytes = staging_.data();
+    }
+    pw_thread_loop_lock(loop_);
+    Result<void> r = fill(bytes, want, seq);
     pw_thread_loop_unlock(loop_);
     return r;
   }
 
  private:
+  // What a frame is converted for: the stream's format when the conversion began.
+  struct Negotiated {
+    std::uint32_t format = 0;
+    int width = 0, height = 0;
+    std::uint32_t size = 0;
+    bool operator==(const Negotiated&) const = default;
+  };
+
+  // The renderer's own YUYV of \p frame, when the stream takes YUY2 at its size.
+  static const std::uint8_t* ready_yuyv(const RenderedFrame& frame, const Negotiated& n) {
+    if (n.format != SPA_VIDEO_FORMAT_YUY2) return nullptr;
+    const cv::Mat* y = frame.yuyv();
+    if (y == nullptr || y->rows != n.height || y->cols != n.width || y->type() != CV_8UC2 ||
+        !y->isContinuous() || y->total() * 2 != n.size) {
+      return nullptr;
+    }
+    return y->data;
+  }
+
   // --- the output thread, under the loop lock ---------------------------------------------
 
-  Result<void> fill(const RenderedFrame& frame, std::uint64_t seq) {
+  Result<void> fill(const std::uint8_t* bytes, const Negotiated& converted, std::uint64_t seq) {
     if (stream_ == nullptr || state_.load() != State::kStreaming || spa_format_.load() == 0) {
+      return {};
+    }
+    if (!(Negotiated{spa_format_.load(), width_, height_, size_} == converted)) {
+      dropped_.fetch_add(1);  // renegotiated while the frame was converted
       return {};
     }
     pw_buffer* b = pw_stream_dequeue_buffer(stream_);
@@ -231,8 +271,7 @@ class PipewireSink final : public Sink {
       buffer_warned_ = true;
       return {};
     }
-    auto* out = static_cast<std::uint8_t*>(d.data);
-    convert(frame, std::span<std::uint8_t>(out, size_));
+    std::memcpy(d.data, bytes, size_);
     if (auto* h = static_cast<spa_meta_header*>(
             spa_buffer_find_meta_data(buf, SPA_META_Header, sizeof(spa_meta_header)))) {
       h->flags = 0;
@@ -251,18 +290,13 @@ class PipewireSink final : public Sink {
     return {};
   }
 
-  void convert(const RenderedFrame& frame, std::span<std::uint8_t> out) {
+  // The output thread, outside the lock: \p out is staging_, sized for \p n.
+  void convert(const RenderedFrame& frame, const Negotiated& n, std::span<std::uint8_t> out) {
     const cv::Mat& bgr = frame.pixels();
-    const std::size_t luma = static_cast<std::size_t>(width_) * height_;
-    switch (spa_format_.load()) {
+    const std::size_t luma = static_cast<std::size_t>(n.width) * n.height;
+    switch (n.format) {
       case SPA_VIDEO_FORMAT_YUY2:
-        if (const cv::Mat* y = frame.yuyv(); y != nullptr && y->rows == bgr.rows &&
-                                              y->cols == bgr.cols && y->type() == CV_8UC2 &&
-                                              y->isContinuous()) {
-          std::memcpy(out.data(), y->data, luma * 2);  // the renderer converted it already
-        } else {
-          bgr_to_yuyv(bgr, out, scratch_);
-        }
+        bgr_to_yuyv(bgr, out, scratch_);
         break;
       case SPA_VIDEO_FORMAT_I420:
         bgr_to_i420(bgr, out);
@@ -621,6 +655,7 @@ class PipewireSink final : public Sink {
   // The output thread's own.
   std::uint64_t sequence_ = 0;
   cv::Mat scratch_;                   // bgr_to_yuyv's staging
+  std::vector<std::uint8_t> staging_;  // a converted frame, before it is copied to PipeWire
   std::vector<std::uint8_t> chroma_;  // NV12: the I420 chroma planes, interleaved back
 };
 
