@@ -171,7 +171,11 @@ std::string experiment(Settings& st) {
     char* end = nullptr;
     const float v = std::strtof(value.c_str(), &end);
     const bool number = !value.empty() && end && *end == '\0';
-    if (key == "mouth") {
+    if (key == "background") {
+      auto b = render::parse_background(value);
+      if (!b) return "GUISE_QUALITY_SETTINGS: background=" + value + ": " + b.error().message;
+      st.background_override = *b;
+    } else if (key == "mouth") {
       auto m = render::parse_mouth_mode(value);
       if (!m) return "GUISE_QUALITY_SETTINGS: mouth=" + value + ": use user or synthetic";
       st.mouth = *m;
@@ -195,7 +199,7 @@ std::string experiment(Settings& st) {
       st.photo_lid_gain = v;
     } else {
       return "GUISE_QUALITY_SETTINGS: unknown key '" + key +
-             "' (alpha, residual, block, smoothing, beta, texture, damping, lids, mouth)";
+             "' (alpha, residual, block, smoothing, beta, texture, damping, lids, mouth, background)";
     }
   }
   return {};
