@@ -26,6 +26,14 @@ struct FaceChoiceOptions {
   /// away from where the user was and under half the user's area) is not taken:
   /// a background face does not take over while the user is briefly hidden.
   float hold_s = 1.5f;
+  /// While tracking, every switch_interval_s (frame time) a detection looks for a clearly
+  /// better face: one at least switch_area_ratio times the tracked face's area, not
+  /// overlapping it, seen in the same place on switch_checks consecutive checks, takes
+  /// over. Never a smaller face. A face shown for less than (switch_checks - 1) checks'
+  /// interval is never taken.
+  float switch_area_ratio = 1.5f;
+  int switch_checks = 2;
+  float switch_interval_s = 0.5f;
 };
 
 /// \brief What the tracker remembers of the user's face once it is lost.

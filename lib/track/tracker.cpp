@@ -76,6 +76,7 @@ void Tracker::reset() {
   gaze_filter_.reset();
   motion_px_ = 0.f;
   lost_.reset();
+  switch_seen_ = 0;
 }
 
 bool Tracker::scene_cut(const cv::Mat& gray) {
@@ -167,15 +168,16 @@ FaceState Tracker::track(const cv::Mat& gray, TimestampNs t) {
   }
   const bool cut = scene_cut(gray);
   if (!tracking_ || !reinit_.has_template()) return fail("no-face", t);
-  if (cut) {
-    // Another scene (a cut, the camera switched): the last face says nothing about
-    // where the user is now, so no hold either.
+  const ReinitResult r = reinit_.search(gray, motion_px_);
+  if (cut && (!r.found || r.score < options_.scene_cut_keep_ncc)) {
+    // Another scene (a cut, the camera switched) and the face is not plainly where it
+    // was: the last face says nothing about where the user is now, so no hold either.
+    // (Something large passing by changes the image too, but the face still matches.)
     ++scene_cuts_;
     lose(t);
     lost_.reset();
     return fail("scene-cut", t);
   }
-  const ReinitResult r = reinit_.search(gray, motion_px_);
   if (!r.found || r.score < options_.min_ncc) {
     lose(t);
     return fail("lost", t);
@@ -209,11 +211,62 @@ FaceState Tracker::acquire(const cv::Mat& gray, const cv::Rect& box, TimestampNs
   gaze_filter_.reset();
   have_fit_ = false;
   motion_px_ = 0.f;
+  last_check_ns_ = t;  // the first switch check comes an interval after acquisition
+  switch_seen_ = 0;
   return finish(gray, fit, TrackSource::kDetected, t, 1.f);
+}
+
+bool Tracker::wants_switch_check(TimestampNs t) const {
+  if (!tracking_ || options_.face_choice.switch_checks <= 0) return false;
+  const double interval_ns = 1e9 * static_cast<double>(options_.face_choice.switch_interval_s);
+  return t < last_check_ns_ || static_cast<double>(t - last_check_ns_) >= interval_ns;
+}
+
+std::optional<FaceState> Tracker::consider_switch(const cv::Mat& gray,
+                                                  std::span<const cv::Rect> boxes, TimestampNs t) {
+  last_check_ns_ = t;
+  if (!tracking_ || !have_last_ || gray.empty() || gray.type() != CV_8UC1) {
+    switch_seen_ = 0;
+    return std::nullopt;
+  }
+  const FaceChoiceOptions& o = options_.face_choice;
+  const cv::Rect2f now = box_from_shape(last_raw_);
+  // The largest face that is not the tracked one and clearly larger than it.
+  const cv::Rect* best = nullptr;
+  for (const cv::Rect& b : boxes) {
+    const cv::Rect2f bf(b);
+    const float inter = (bf & now).area();
+    const float iou = inter / (bf.area() + now.area() - inter);
+    if (iou >= 0.3f || bf.area() < o.switch_area_ratio * now.area()) continue;
+    if (best == nullptr || b.area() > best->area()) best = &b;
+  }
+  if (best == nullptr) {
+    switch_seen_ = 0;
+    return std::nullopt;
+  }
+  // The same face as on the last check: its centre within a box side of the last one.
+  const cv::Rect2f bf(*best);
+  const cv::Point2f c(bf.x + bf.width / 2.f, bf.y + bf.height / 2.f);
+  const cv::Point2f l(switch_box_.x + switch_box_.width / 2.f,
+                      switch_box_.y + switch_box_.height / 2.f);
+  const bool same = switch_seen_ > 0 && std::hypot(c.x - l.x, c.y - l.y) < switch_box_.width;
+  switch_seen_ = same ? switch_seen_ + 1 : 1;
+  switch_box_ = bf;
+  if (switch_seen_ < o.switch_checks) return std::nullopt;
+  switch_seen_ = 0;
+  ++switches_;
+  lost_.reset();
+  FaceState s = acquire(gray, *best, t);
+  return s;
 }
 
 FaceState Tracker::process(const cv::Mat& gray, TimestampNs t) {
   FaceState s = track(gray, t);
+  if (s.ok && wants_switch_check(t)) {
+    const std::vector<cv::Rect> boxes = detector_.detect(gray);
+    if (auto switched = consider_switch(gray, boxes, t)) return *switched;
+    return s;
+  }
   if (s.ok || !needs_detection()) return s;
   FaceState bad;
   if (!valid_input(gray, bad)) {

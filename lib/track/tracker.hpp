@@ -54,6 +54,9 @@ struct TrackerOptions {
   /// stay above after the shift search); cuts between registry images give <= 0.44.
   /// 0 turns the check off.
   float scene_cut_ncc = 0.6f;
+  /// On such a change the track is kept only if the face's NCC search still peaks at
+  /// this or more (a person or object passing by changes the image, not the face).
+  float scene_cut_keep_ncc = 0.7f;
 };
 
 /// \brief The face tracker of §IV: NCC re-initialisation, 68-point alignment, robust
@@ -83,8 +86,21 @@ class Tracker {
   /// No boxes: ok=false, reason "no-face".
   FaceState acquire_best(const cv::Mat& gray, std::span<const cv::Rect> boxes, TimestampNs t);
   /// \brief track(), and when it has no face, detection on the same frame then
-  /// acquire_best().
+  /// acquire_best(); while tracking, every FaceChoiceOptions::switch_interval_s a
+  /// detection for consider_switch() (inline: offline tools do not mind the time).
   FaceState process(const cv::Mat& gray, TimestampNs t);
+
+  /// \brief Whether a switch check is due for a frame at \p t (tracking, and the last
+  /// check at least switch_interval_s ago). The daemon then runs the detector on its
+  /// thread and hands the boxes to consider_switch().
+  bool wants_switch_check(TimestampNs t) const;
+  /// \brief One switch check with the boxes a detector found in \p gray (taken at \p t):
+  /// a face FaceChoiceOptions::switch_area_ratio times the tracked one's area, seen on
+  /// switch_checks consecutive checks, is acquired; returns its state then, else nothing.
+  std::optional<FaceState> consider_switch(const cv::Mat& gray, std::span<const cv::Rect> boxes,
+                                           TimestampNs t);
+  /// \brief Switches to another face made so far.
+  std::int64_t switches() const { return switches_; }
 
   bool needs_detection() const { return !tracking_; }
   /// \brief Changes the landmark smoothing live (the daemon's `set smoothing`); the
@@ -143,6 +159,10 @@ class Tracker {
   std::int64_t second_passes_ = 0;
   std::optional<LostFace> lost_;
   std::int64_t scene_cuts_ = 0;
+  std::int64_t switches_ = 0;
+  TimestampNs last_check_ns_ = 0;  // of the last switch check (or acquisition)
+  cv::Rect2f switch_box_;          // the larger face seen on the last checks
+  int switch_seen_ = 0;            // consecutive checks that saw it
   cv::Mat thumb_, last_thumb_;  // 32x24 grey thumbnails of this and the last frame
   cv::Mat thumb_sample_, thumb_match_;
   float thumb_ncc_ = 1.f;       // between them (1 without a last one)
