@@ -428,6 +428,12 @@ const std::vector<Field>& schema() {
                              member(&C::tracking, &C::Tracking::smoothing), kSmoothing));
     f.push_back(number_field("tracking", "smoothing_beta",
                              member(&C::tracking, &C::Tracking::smoothing_beta), kSmoothingBeta));
+    // Switching (docs/tracking.md): only to a larger face, seen on 1-20 checks 0.5 s apart.
+    f.push_back(number_field("tracking", "switch_area_ratio",
+                             member(&C::tracking, &C::Tracking::switch_area_ratio),
+                             NumberRule{1, 100, false}));
+    f.push_back(int_field("tracking", "switch_checks",
+                          member(&C::tracking, &C::Tracking::switch_checks), IntRule{1, 20, false, {}}));
 
     f.push_back(number_field("transfer", "alpha", member(&C::transfer, &C::Transfer::alpha),
                              kUnit));

@@ -58,6 +58,8 @@ struct Config {
   struct Tracking {
     double smoothing = 1.0;        ///< [tracking] smoothing: One-Euro min cutoff (Hz); lower = smoother
     double smoothing_beta = 24.0;  ///< [tracking] smoothing_beta: cutoff gain per eye distance/s
+    double switch_area_ratio = 1.5;  ///< [tracking] switch_area_ratio: a face this much larger may take over
+    int switch_checks = 2;           ///< [tracking] switch_checks: consecutive checks (0.5 s apart) that must see it
 
     bool operator==(const Tracking&) const = default;
   } tracking;

@@ -125,6 +125,13 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   track::TrackerOptions tracker_options;
   tracker_options.point_smoothing.face.min_cutoff_hz = settings.smoothing_hz;
   tracker_options.point_smoothing.face.beta = settings.smoothing_beta;
+  if (!(settings.switch_area_ratio >= 1.f) || settings.switch_checks < 1) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("switch area ratio {} / checks {}: the ratio must be >= 1 and "
+                                  "the checks >= 1", settings.switch_area_ratio, settings.switch_checks));
+  }
+  tracker_options.face_choice.switch_area_ratio = settings.switch_area_ratio;
+  tracker_options.face_choice.switch_checks = settings.switch_checks;
   auto tracker = track::Tracker::create(tracker_options);
   if (!tracker) return tracker.error();
   const transfer::TransferOptions topts = transfer_options(settings);
@@ -248,6 +255,10 @@ void Pipeline::acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t) 
 
 void Pipeline::acquire(std::span<const cv::Rect> boxes, const cv::Mat& gray, TimestampNs t) {
   if (gray.size() != gray_.size()) return;  // a frame of the camera's previous size
+  if (!tracker_.needs_detection()) {
+    if (auto switched = tracker_.consider_switch(gray, boxes, t)) face_ = *switched;
+    return;
+  }
   // Not necessarily the first box: a background face is not taken while the user is
   // briefly hidden (track::FaceChoiceOptions).
   face_ = tracker_.acquire_best(gray, boxes, t);
@@ -329,7 +340,16 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
   gray_time_ = camera.timestamp();
   face_ = deferred_detection_ ? tracker_.track(gray_, gray_time_) : tracker_.process(gray_, gray_time_);
 
+  if (tracker_.switches() != switches_seen_) {
+    // Another person: ease the avatar over from the pose it shows, and learn the new
+    // person's neutral face (the old one's would distort the expressions).
+    switches_seen_ = tracker_.switches();
+    switch_from_ = input_;
+    switch_frames_ = std::max(0, settings_.switch_ease_frames);
+    recalibrate();
+  }
   if (!face_.ok) {
+    switch_frames_ = 0;
     ease_to_neutral();
     return render(nullptr, camera.timestamp());
   }
@@ -364,6 +384,13 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
     }
   }
   drive_from_face(face_);
+  if (switch_frames_ > 0) {
+    const float k = 1.f - static_cast<float>(switch_frames_) /
+                              static_cast<float>(settings_.switch_ease_frames + 1);
+    input_.target = lerp(switch_from_.target, input_.target, k);
+    input_.mouth_openness += (switch_from_.mouth_openness - input_.mouth_openness) * (1.f - k);
+    --switch_frames_;
+  }
   user_points_ = face_.points / tracking_scale_;
   render::OralCavityInput oral{&camera, user_points_, face_.confidence};
   return render(settings_.mouth == render::MouthMode::kUser ? &oral : nullptr, camera.timestamp());

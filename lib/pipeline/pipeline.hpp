@@ -48,6 +48,14 @@ struct Settings {
   /// Per-frame fraction of the way back to the neutral pose once the face is lost
   /// (0.2: about 90% after 10 frames, a third of a second at 30 fps).
   float ease_to_neutral = 0.2f;
+  /// Switching to another face (config tracking.switch_area_ratio, switch_checks;
+  /// track::FaceChoiceOptions): a face this many times the tracked one's area, seen on
+  /// this many consecutive checks 0.5 s apart, takes over.
+  float switch_area_ratio = 1.5f;
+  int switch_checks = 2;
+  /// Frames over which the avatar eases from the old face's pose to the new one's after
+  /// a switch (no jump).
+  int switch_ease_frames = 10;
   /// On a photo avatar, the lids' opening about the avatar's own is scaled by this (1: as
   /// the transfer gives it). 2: an independent landmarker then reads the photo's lids
   /// moving as much as the driver's (docs/rendering.md, "Eyes on photos").
@@ -104,7 +112,13 @@ class Pipeline {
   /// only briefly (track::Tracker::acquire_best()).
   void acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t);
   /// \brief The same with every box the detector found: the tracker picks the user's.
+  /// While a face is tracked, the boxes are a switch check instead
+  /// (track::Tracker::consider_switch()).
   void acquire(std::span<const cv::Rect> boxes, const cv::Mat& gray, TimestampNs t);
+  /// \brief Whether a switch check is due: the daemon's detection thread should then look
+  /// at tracking_image() too (about every 0.5 s while a face is tracked) and hand all
+  /// its boxes to acquire().
+  bool wants_switch_check() const { return tracker_.wants_switch_check(gray_time_); }
 
   const std::string& avatar_name() const { return avatar_->name; }
   /// \brief The tracker's aligner, fixed at creation: fit() is const and reentrant, so
@@ -173,6 +187,9 @@ class Pipeline {
   render::RenderInput input_;   ///< the pose shown; eased to neutral when the face is lost
   avatar::Landmarks user_points_;  ///< camera coordinates, for the oral cavity
   std::uint64_t sequence_ = 0;  ///< every rendered frame gets the next number
+  std::int64_t switches_seen_ = 0;  ///< tracker switches already eased over
+  render::RenderInput switch_from_;  ///< the pose shown when the tracker switched faces
+  int switch_frames_ = 0;            ///< frames of the ease still to go
 };
 
 }  // namespace guise::pipeline
