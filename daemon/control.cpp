@@ -136,136 +136,215 @@ std::optional<Result<nlohmann::json>> later_on(Worker& worker, std::size_t max_w
 
 }  // namespace
 
-ipc::AsyncHandler make_control_handler(Engine& engine, fs::path avatar_dir,
-                                       std::function<Result<std::string>()> reload) {
-  auto state = std::make_shared<ControlState>(engine, std::move(avatar_dir), std::move(reload));
-  return [state](const ipc::Request& r,
-                 const ipc::Responder& later) -> std::optional<Result<nlohmann::json>> {
-    Engine& engine = state->engine;
-    const fs::path& avatar_dir = state->avatar_dir;
-    ControlState* s = state.get();  // jobs must not own the state: it joins their thread
-    const auto& a = r.args;
-    const auto slow = [&](std::function<Result<nlohmann::json>()> fn) {
-      return later_on(s->commands, kMaxWaitingCommands, later, std::move(fn),
-                      "too many commands waiting (avatar use, set, preview, reload); try again");
-    };
-    if (r.cmd == "ping") return nlohmann::json{{"pong", true}};
-    if (r.cmd == "status") return engine.status_json();
-    if (r.cmd == "pause" || r.cmd == "resume") {
-      engine.set_paused(r.cmd == "pause");
-      return nlohmann::json{{"paused", engine.paused()}};
-    }
-    if (r.cmd == "avatar.list") {
-      return nlohmann::json{{"builtin", avatar::builtin_avatar_names()},
-                            {"user", user_avatars(avatar_dir)},
-                            {"current", engine.status_json()["avatar"]},
-                            {"directory", avatar_dir.string()}};
-    }
-    if (r.cmd == "avatar.use") {
-      if (!is_safe_avatar_name(a[0])) return unsafe_name(a[0]);
-      return slow([s, name = a[0]]() -> Result<nlohmann::json> {
-        if (auto u = s->engine.use_avatar(name); !u) return u.error();  // loads a package
-        return nlohmann::json{{"avatar", name}};
-      });
-    }
-    if (r.cmd == "avatar.remove") {
-      if (!is_safe_avatar_name(a[0])) return unsafe_name(a[0]);
-      if (is_builtin(a[0])) {
-        return make_error(Errc::kInvalidArgument, fmt::format("'{}' is built in and cannot be removed", a[0]));
-      }
-      if (engine.status_json()["avatar"] == a[0]) {
-        return make_error(Errc::kBusy, fmt::format("'{}' is in use; switch to another avatar first", a[0]));
-      }
-      const fs::path p = avatar_dir / a[0];
-      std::error_code ec;
-      if (!fs::is_directory(p, ec)) {
-        return make_error(Errc::kNotFound, fmt::format("no user avatar '{}' in {}", a[0], avatar_dir.string()));
-      }
-      // Rename first, then delete: the avatar disappears atomically even if deletion fails.
-      const fs::path trash = avatar_dir / fmt::format(".removing-{}", a[0]);
-      fs::rename(p, trash, ec);
-      if (ec) return make_error(Errc::kIo, fmt::format("{}: {}", p.string(), ec.message()));
-      fs::remove_all(trash, ec);
-      return nlohmann::json{{"removed", a[0]}};
-    }
-    if (r.cmd == "avatar.import") {
-      // Annotating a photo takes seconds (a huge one, tens): it runs on its own thread with
-      // the engine's aligner (loaded once at start), and the client hears its progress.
-      // What is wrong with the request itself is answered at once. A failure changes
-      // nothing on disk; a client that leaves does not cancel it.
-      const fs::path image(a[0]);
-      avatar::ImportOptions opts;
-      opts.name = a.size() > 1 ? a[1] : image.stem().string();
-      if (!is_safe_avatar_name(opts.name)) return unsafe_name(opts.name);
-      if (is_builtin(opts.name)) {
-        return make_error(Errc::kInvalidArgument,
-                          fmt::format("'{}' is a built-in avatar's name; choose another with --name", opts.name));
-      }
-      std::error_code ec;
-      if (!fs::exists(image, ec)) {
-        return make_error(Errc::kNotFound,
-                          fmt::format("{}: no such file{}; give the path of a PNG, JPEG or PPM "
-                                      "photo", image.string(),
-                                      image.is_relative() ? " (a relative path is taken from "
-                                                            "guised's folder)" : ""));
-      }
-      auto job = [s, image, opts, later]() -> Result<nlohmann::json> {
-        later.progress({{"stage", "annotating"},
-                        {"message", fmt::format("finding and annotating the face in {}", image.string())}});
-        auto imported = avatar::import_avatar(image, opts, s->engine.aligner());
-        if (!imported) return imported.error();
-        later.progress({{"stage", "saving"},
-                        {"message", fmt::format("saving the avatar '{}' in {}", opts.name,
-                                                s->avatar_dir.string())}});
-        auto saved = avatar::save_package(*imported, s->avatar_dir, opts.name);
-        if (!saved) return saved.error();
-        return nlohmann::json{{"imported", opts.name}, {"package", saved->string()}};
-      };
-      return later_on(s->imports, 1, later, std::move(job),
-                      "another avatar import is running; guised imports one photo at a time: "
-                      "try again when it has finished");
-    }
-    if (r.cmd == "calibrate") {
-      if (!a.empty() && a[0] == "--expressions") {
-        return make_error(Errc::kUnsupported, std::string(kNoExpressionCapture));
-      }
-      if (!a.empty()) {
-        return make_error(Errc::kInvalidArgument,
-                          fmt::format("calibrate: unknown argument '{}'; usage: calibrate", a[0]));
-      }
-      engine.recalibrate();
-      return nlohmann::json{{"calibrating", true},
-                            {"hint", "look at the camera with a relaxed, neutral face for 3 seconds"}};
-    }
-    if (r.cmd == "get") {
-      auto v = engine.get_setting(a[0]);
-      if (!v) return v.error();
-      return nlohmann::json{{"key", a[0]}, {"value", *v}};
-    }
-    if (r.cmd == "set") {  // `set background` decodes an image
-      return slow([s, key = a[0], value = a[1]]() -> Result<nlohmann::json> {
-        if (auto set = s->engine.set_setting(key, value); !set) return set.error();
-        return nlohmann::json{{"key", key}, {"value", value}};
-      });
-    }
-    if (r.cmd == "preview") {
-      if (a[0] != "on" && a[0] != "off") {
-        return make_error(Errc::kInvalidArgument, "preview takes on or off");
-      }
-      return slow([s, state = a[0]]() -> Result<nlohmann::json> {  // opens a window
-        if (auto p = s->engine.set_preview(state == "on"); !p) return p.error();
-        return nlohmann::json{{"preview", state}};
-      });
-    }
-    if (r.cmd == "reload") {  // may load an avatar and decode a background image
-      return slow([s]() -> Result<nlohmann::json> {
-        auto from = s->reload();
-        if (!from) return from.error();
-        return nlohmann::json{{"config", *from}};
-      });
-    }
-    return make_error(Errc::kInternal, fmt::format("command {} has no handler", r.cmd));
+namespace {
+
+using Reply = std::optional<Result<nlohmann::json>>;
+
+/// What a command's handler gets: the request, its responder for a later answer, and the
+/// state the handler's copies share.
+struct Call {
+  const ipc::Request& r;
+  const ipc::Responder& later;
+  ControlState* s;
+  const std::vector<std::string>& a;
+  /// Runs \p fn on the command worker (arrival order) and answers later.
+  Reply slow(std::function<Result<nlohmann::json>()> fn) const {
+    return later_on(s->commands, kMaxWaitingCommands, later, std::move(fn),
+                    "too many commands waiting (avatar use, set, preview, reload); try again");
+  }
+};
+
+Reply pause_or_resume(const Call& c) {
+  c.s->engine.set_paused(c.r.cmd == "pause");
+  return nlohmann::json{{"paused", c.s->engine.paused()}};
+}
+
+Reply avatar_list(const Call& c) {
+  return nlohmann::json{{"builtin", avatar::builtin_avatar_names()},
+                        {"user", user_avatars(c.s->avatar_dir)},
+                        {"current", c.s->engine.status_json()["avatar"]},
+                        {"directory", c.s->avatar_dir.string()}};
+}
+
+Reply avatar_use(const Call& c) {
+  if (!is_safe_avatar_name(c.a[0])) return unsafe_name(c.a[0]);
+  return c.slow([s = c.s, name = c.a[0]]() -> Result<nlohmann::json> {
+    if (auto u = s->engine.use_avatar(name); !u) return u.error();  // loads a package
+    return nlohmann::json{{"avatar", name}};
+  });
+}
+
+Reply avatar_remove(const Call& c) {
+  const std::string& name = c.a[0];
+  if (!is_safe_avatar_name(name)) return unsafe_name(name);
+  if (is_builtin(name)) {
+    return make_error(Errc::kInvalidArgument, fmt::format("'{}' is built in and cannot be removed", name));
+  }
+  if (c.s->engine.status_json()["avatar"] == name) {
+    return make_error(Errc::kBusy, fmt::format("'{}' is in use; switch to another avatar first", name));
+  }
+  const fs::path p = c.s->avatar_dir / name;
+  std::error_code ec;
+  if (!fs::is_directory(p, ec)) {
+    return make_error(Errc::kNotFound,
+                      fmt::format("no user avatar '{}' in {}", name, c.s->avatar_dir.string()));
+  }
+  // Rename first, then delete: the avatar disappears atomically even if deletion fails.
+  const fs::path trash = c.s->avatar_dir / fmt::format(".removing-{}", name);
+  fs::rename(p, trash, ec);
+  if (ec) return make_error(Errc::kIo, fmt::format("{}: {}", p.string(), ec.message()));
+  fs::remove_all(trash, ec);
+  return nlohmann::json{{"removed", name}};
+}
+
+// Annotating a photo takes seconds (a huge one, tens): it runs on its own thread with the
+// engine's aligner (loaded once at start), and the client hears its progress. What is
+// wrong with the request itself is answered at once. A failure changes nothing on disk; a
+// client that leaves does not cancel it.
+Reply avatar_import(const Call& c) {
+  const fs::path image(c.a[0]);
+  avatar::ImportOptions opts;
+  opts.name = c.a.size() > 1 ? c.a[1] : image.stem().string();
+  if (!is_safe_avatar_name(opts.name)) return unsafe_name(opts.name);
+  if (is_builtin(opts.name)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("'{}' is a built-in avatar's name; choose another with --name", opts.name));
+  }
+  std::error_code ec;
+  if (!fs::exists(image, ec)) {
+    return make_error(Errc::kNotFound,
+                      fmt::format("{}: no such file{}; give the path of a PNG, JPEG or PPM "
+                                  "photo", image.string(),
+                                  image.is_relative() ? " (a relative path is taken from "
+                                                        "guised's folder)" : ""));
+  }
+  auto job = [s = c.s, image, opts, later = c.later]() -> Result<nlohmann::json> {
+    later.progress({{"stage", "annotating"},
+                    {"message", fmt::format("finding and annotating the face in {}", image.string())}});
+    auto imported = avatar::import_avatar(image, opts, s->engine.aligner());
+    if (!imported) return imported.error();
+    later.progress({{"stage", "saving"},
+                    {"message", fmt::format("saving the avatar '{}' in {}", opts.name,
+                                            s->avatar_dir.string())}});
+    auto saved = avatar::save_package(*imported, s->avatar_dir, opts.name);
+    if (!saved) return saved.error();
+    return nlohmann::json{{"imported", opts.name}, {"package", saved->string()}};
   };
+  return later_on(c.s->imports, 1, c.later, std::move(job),
+                  "another avatar import is running; guised imports one photo at a time: "
+                  "try again when it has finished");
+}
+
+Reply calibrate(const Call& c) {
+  if (!c.a.empty() && c.a[0] == "--expressions") {
+    return make_error(Errc::kUnsupported, std::string(kNoExpressionCapture));
+  }
+  if (!c.a.empty()) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("calibrate: unknown argument '{}'; usage: calibrate", c.a[0]));
+  }
+  c.s->engine.recalibrate();
+  return nlohmann::json{{"calibrating", true},
+                        {"hint", "look at the camera with a relaxed, neutral face for 3 seconds"}};
+}
+
+Reply get(const Call& c) {
+  auto v = c.s->engine.get_setting(c.a[0]);
+  if (!v) return v.error();
+  return nlohmann::json{{"key", c.a[0]}, {"value", *v}};
+}
+
+Reply set(const Call& c) {  // `set background` decodes an image
+  return c.slow([s = c.s, key = c.a[0], value = c.a[1]]() -> Result<nlohmann::json> {
+    if (auto r = s->engine.set_setting(key, value); !r) return r.error();
+    return nlohmann::json{{"key", key}, {"value", value}};
+  });
+}
+
+Reply preview(const Call& c) {
+  if (c.a[0] != "on" && c.a[0] != "off") {
+    return make_error(Errc::kInvalidArgument, "preview takes on or off");
+  }
+  return c.slow([s = c.s, state = c.a[0]]() -> Result<nlohmann::json> {  // opens a window
+    if (auto p = s->engine.set_preview(state == "on"); !p) return p.error();
+    return nlohmann::json{{"preview", state}};
+  });
+}
+
+Reply reload(const Call& c) {  // may load an avatar and decode a background image
+  return c.slow([s = c.s]() -> Result<nlohmann::json> {
+    auto from = s->reload();
+    if (!from) return from.error();
+    return nlohmann::json{{"config", *from}};
+  });
+}
+
+/// The daemon's half of the command table: one handler per command of
+/// ipc::command_table() that the server does not answer itself, sorted by name.
+struct Handler {
+  std::string_view name;
+  Reply (*fn)(const Call&);
+};
+constexpr Handler kHandlers[] = {
+    {"avatar.import", avatar_import},
+    {"avatar.list", avatar_list},
+    {"avatar.remove", avatar_remove},
+    {"avatar.use", avatar_use},
+    {"calibrate", calibrate},
+    {"get", get},
+    {"pause", pause_or_resume},
+    {"ping", [](const Call&) -> Reply { return nlohmann::json{{"pong", true}}; }},
+    {"preview", preview},
+    {"reload", reload},
+    {"resume", pause_or_resume},
+    {"set", set},
+    {"status", [](const Call& c) -> Reply { return c.s->engine.status_json(); }},
+};
+
+const Handler* find_handler(std::string_view name) {
+  const auto* end = std::end(kHandlers);
+  const auto* it = std::lower_bound(std::begin(kHandlers), end, name,
+                                    [](const Handler& h, std::string_view n) { return h.name < n; });
+  return it != end && it->name == name ? it : nullptr;
+}
+
+}  // namespace
+
+Result<void> check_control_table() {
+  for (std::size_t i = 1; i < std::size(kHandlers); ++i) {
+    if (!(kHandlers[i - 1].name < kHandlers[i].name)) {
+      return make_error(Errc::kInternal, fmt::format("control: handler table not sorted at '{}'",
+                                                     kHandlers[i].name));
+    }
+  }
+  for (const auto& spec : ipc::command_table()) {
+    const bool handled = find_handler(spec.name) != nullptr;
+    if (handled == spec.server) {
+      return make_error(Errc::kInternal,
+                        fmt::format("control: command '{}' {}", spec.name,
+                                    spec.server ? "is the server's and has a daemon handler too"
+                                                : "has no handler in the daemon"));
+    }
+  }
+  for (const auto& h : kHandlers) {
+    if (ipc::find_command(h.name) == nullptr) {
+      return make_error(Errc::kInternal,
+                        fmt::format("control: handler '{}' is not in the protocol's table", h.name));
+    }
+  }
+  return {};
+}
+
+Result<ipc::AsyncHandler> make_control_handler(Engine& engine, fs::path avatar_dir,
+                                               std::function<Result<std::string>()> reload) {
+  if (auto ok = check_control_table(); !ok) return ok.error();
+  auto state = std::make_shared<ControlState>(engine, std::move(avatar_dir), std::move(reload));
+  return ipc::AsyncHandler([state](const ipc::Request& r, const ipc::Responder& later) -> Reply {
+    // Jobs must not own the state: it joins their threads.
+    const Call call{r, later, state.get(), r.args};
+    if (const Handler* h = find_handler(r.cmd)) return h->fn(call);
+    return make_error(Errc::kInternal, fmt::format("command {} has no handler", r.cmd));
+  });
 }
 
 }  // namespace guise::daemon

@@ -8,7 +8,9 @@
 
 namespace guise::daemon {
 
-/// \brief Maps protocol commands (lib/ipc/protocol.cpp's table) onto the engine.
+/// \brief Maps protocol commands (lib/ipc/protocol.cpp's table) onto the engine: one
+/// handler per command the server does not answer itself, in a table of its own that
+/// check_control_table() holds against the protocol's (an error when they differ).
 /// \p reload re-reads the config file and applies it; it returns the file used.
 ///
 /// Quick commands are answered on the server's thread. Slow ones are answered later, so
@@ -16,8 +18,12 @@ namespace guise::daemon {
 /// import at a time, progress events to the client); `avatar.use`, `set`, `preview` and
 /// `reload` in arrival order on another. Destroying the last copy of the handler waits for
 /// the running jobs: destroy it before \p engine.
-ipc::AsyncHandler make_control_handler(Engine& engine, std::filesystem::path avatar_dir,
-                                       std::function<Result<std::string>()> reload);
+Result<ipc::AsyncHandler> make_control_handler(Engine& engine, std::filesystem::path avatar_dir,
+                                               std::function<Result<std::string>()> reload);
+
+/// \brief Whether the daemon's handlers cover exactly the protocol's commands that the
+/// server does not answer itself (`subscribe`, `commands`), each once.
+Result<void> check_control_table();
 
 /// \brief True for an avatar name that stays inside the avatar folder: letters, digits,
 /// '.', '_' and '-', not starting with '.'; so "../../etc/passwd" is refused.

@@ -323,8 +323,10 @@ int main(int argc, char** argv) {
     (*server)->post_event(event, data);
   });
   {
+    auto made = guise::daemon::make_control_handler(**engine, avatar_dir, reload);
+    if (!made) return fail(made.error());  // the build's command tables disagree
     std::lock_guard lock(handler_mutex);
-    handler = guise::daemon::make_control_handler(**engine, avatar_dir, reload);
+    handler = std::move(*made);
   }
   spdlog::info("control: {}{}", (*server)->path().empty() ? "(unnamed socket)" : (*server)->path().string(),
                (*server)->adopted() ? " (passed by systemd socket activation)" : "");

@@ -90,7 +90,7 @@ const std::vector<CommandSpec>& command_table() {
       {"avatar.use", 1, 1, "avatar.use NAME", "switch to an avatar between two frames"},
       {"calibrate", 0, 1, "calibrate [--expressions]",
        "capture the user's neutral face again (--expressions: not available yet)"},
-      {"commands", 0, 0, "commands", "list the commands"},
+      {"commands", 0, 0, "commands", "list the commands", true},
       {"get", 1, 1, "get KEY", "read a live setting"},
       {"pause", 0, 0, "pause", "hold the neutral avatar (the camera is not used)"},
       {"ping", 0, 0, "ping", "check the daemon answers"},
@@ -99,7 +99,7 @@ const std::vector<CommandSpec>& command_table() {
       {"resume", 0, 0, "resume", "follow the camera again"},
       {"set", 2, 2, "set KEY VALUE", "change a live setting"},
       {"status", 0, 0, "status", "rates, tracking state, latency, counters"},
-      {"subscribe", 0, 0, "subscribe", "stream events on this connection"},
+      {"subscribe", 0, 0, "subscribe", "stream events on this connection", true},
   };
   return table;
 }

@@ -52,13 +52,17 @@ struct ProtocolError {
 /// \brief Parses one request line. Never throws; any input gives a Request or an error.
 std::variant<Request, ProtocolError> parse_request(std::string_view line);
 
-/// \brief One entry of the sorted command table: name, argument counts, one-line help.
+/// \brief One entry of the sorted command table: name, argument counts, one-line help,
+/// and who answers it: the server itself (`server`: subscribe, commands) or the handler
+/// it was given (guised's table of handlers, daemon/control.cpp, which checks it covers
+/// every other entry).
 struct CommandSpec {
   std::string_view name;
   std::size_t min_args;
   std::size_t max_args;
   std::string_view usage;
   std::string_view help;
+  bool server = false;
 };
 
 /// \brief Every command, sorted by name (binary-searched by find_command).

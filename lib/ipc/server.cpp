@@ -364,17 +364,18 @@ void Server::handle_line(Client& c, std::string_view line) {
     queue(c, error_line(req.id, err->code, err->message));
     return;
   }
-  if (req.cmd == "subscribe") {
-    c.subscribed = true;
-    queue(c, result_line(req.id, {{"subscribed", true}}));
-    return;
-  }
-  if (req.cmd == "commands") {
-    nlohmann::json list = nlohmann::json::array();
-    for (const auto& spec : command_table()) {
-      list.push_back({{"name", spec.name}, {"usage", spec.usage}, {"help", spec.help}});
+  if (find_command(req.cmd)->server) {  // check_request() found it
+    // The table's commands about the connection itself: answered here, in order.
+    if (req.cmd == "subscribe") {
+      c.subscribed = true;
+      queue(c, result_line(req.id, {{"subscribed", true}}));
+    } else {  // commands
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& spec : command_table()) {
+        list.push_back({{"name", spec.name}, {"usage", spec.usage}, {"help", spec.help}});
+      }
+      queue(c, result_line(req.id, list));
     }
-    queue(c, result_line(req.id, list));
     return;
   }
   auto state = std::make_shared<Responder::State>();

@@ -39,6 +39,10 @@ class ServerTest : public ::testing::Test {
     if (thread_.joinable()) thread_.join();
   }
   Result<nlohmann::json> handle(const Request& r) {
+    {
+      std::lock_guard lock(seen_mutex_);
+      seen_.push_back(r.cmd);
+    }
     if (r.cmd == "ping") return nlohmann::json{{"pong", true}};
     if (r.cmd == "get") return make_error(Errc::kNotFound, "no live setting '" + r.args[0] + "'");
     return nlohmann::json::object();
@@ -48,10 +52,32 @@ class ServerTest : public ::testing::Test {
     EXPECT_TRUE(c.ok()) << (c.ok() ? "" : c.error().message);
     return std::move(*c);
   }
+  std::vector<std::string> seen() {
+    std::lock_guard lock(seen_mutex_);
+    return seen_;
+  }
   std::filesystem::path path_;
   std::unique_ptr<Server> server_;
   std::thread thread_;
+  std::mutex seen_mutex_;
+  std::vector<std::string> seen_;  // the commands the handler was given
 };
+
+// The table says who answers: the server itself for its `server` entries, the handler for
+// every other one.
+TEST_F(ServerTest, TheTableSaysWhoAnswersACommand) {
+  auto c = connect();
+  std::vector<std::string> to_handler;
+  for (const auto& spec : command_table()) {
+    std::vector<std::string> args(spec.min_args, "x");
+    auto r = c.call(std::string(spec.name), args);
+    ASSERT_TRUE(r.ok()) << spec.name << ": " << r.error().message;
+    if (!spec.server) to_handler.emplace_back(spec.name);
+  }
+  EXPECT_EQ(seen(), to_handler);
+  EXPECT_GE(to_handler.size(), 10u);
+  EXPECT_LT(to_handler.size(), command_table().size()) << "subscribe and commands are the server's";
+}
 
 TEST_F(ServerTest, GreetsAnswersAndMapsErrors) {
   auto c = connect();
