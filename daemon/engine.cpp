@@ -74,6 +74,8 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
   settings.smoothing_hz = static_cast<float>(c.tracking.smoothing);
   settings.smoothing_beta = static_cast<float>(c.tracking.smoothing_beta);
+  settings.switch_area_ratio = static_cast<float>(c.tracking.switch_area_ratio);
+  settings.switch_checks = c.tracking.switch_checks;
   settings.texture_weight = static_cast<float>(c.render.texture_weight);
   auto pipeline = pipeline::Pipeline::create(settings);
   if (!pipeline) return pipeline.error();
@@ -295,10 +297,19 @@ void Engine::process_loop() {
         spdlog::error("settings: {}", r.error().message);
       }
     }
-    // A face found by the detection thread restarts tracking from its box.
+    // What the detection thread found: with no face, tracking starts from the user's box
+    // (the tracker picks it among them); while tracking, a switch check (a clearly larger
+    // face seen on consecutive checks takes over; none seen counts too).
     if (auto found = detect_results_.take(std::chrono::milliseconds(0))) {
-      if (!found->boxes.empty() && pipeline_->needs_detection()) {
-        pipeline_->acquire(found->boxes.front(), detect_image_, found->t);
+      if (!found->boxes.empty() || !pipeline_->needs_detection()) {
+        const std::int64_t switches = pipeline_->face_switches();
+        pipeline_->acquire(std::span<const cv::Rect>(found->boxes), detect_image_, found->t);
+        if (pipeline_->face_switches() != switches) {
+          counters_.face_switches.fetch_add(1);
+          spdlog::info("tracking: a clearly larger face took over (tracking.switch_area_ratio "
+                       "{}); the avatar eases over to it",
+                       options_.config.tracking.switch_area_ratio);
+        }
       }
       detect_in_flight_.store(false);
     }
@@ -310,7 +321,8 @@ void Engine::process_loop() {
       camera_slot_.done();
       const auto& face = pipeline_->face();
       note_tracking(face.ok, face.reason);
-      if (pipeline_->needs_detection() && !detect_in_flight_.load()) {
+      if ((pipeline_->needs_detection() || pipeline_->wants_switch_check()) &&
+          !detect_in_flight_.load()) {
         pipeline_->tracking_image().copyTo(detect_image_);  // reuses the buffer
         detect_in_flight_.store(true);
         detect_jobs_.put({pipeline_->tracking_time()});
@@ -468,6 +480,8 @@ std::vector<std::string> changed_restart_keys(const config::Config& a, const con
   note("avatar.directory", a.avatar.directory != b.avatar.directory);
   note("render.backend", a.render.backend != b.render.backend);
   note("render.framing", a.render.framing != b.render.framing);
+  note("tracking.switch_area_ratio", a.tracking.switch_area_ratio != b.tracking.switch_area_ratio);
+  note("tracking.switch_checks", a.tracking.switch_checks != b.tracking.switch_checks);
   note("daemon.socket", a.daemon.socket != b.daemon.socket);
   return keys;
 }
@@ -746,6 +760,7 @@ nlohmann::json Engine::stats_json() const {
       {"sink_errors", counters_.sink_errors.load()},
       {"corrupt_frames", counters_.corrupt_frames.load()},
       {"stalls", counters_.stalls.load()},
+      {"face_switches", counters_.face_switches.load()},
       {"output_fps", out > 1 && span > 0 ? static_cast<double>(out - 1) / span : 0.0},
       {"configured_fps", options_.config.output.fps},
       {"latency_ms", static_cast<double>(last_latency_ns_.load()) / 1e6},

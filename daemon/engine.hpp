@@ -33,6 +33,7 @@ struct Counters {
   std::atomic<std::uint64_t> sink_errors{0};
   std::atomic<std::uint64_t> corrupt_frames{0};
   std::atomic<std::uint64_t> stalls{0};           ///< times the camera stalled or was lost
+  std::atomic<std::uint64_t> face_switches{0};    ///< tracking moved to a clearly larger face
 };
 
 /// \brief The three threads of guised: capture, processing, output.

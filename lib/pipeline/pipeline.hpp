@@ -119,6 +119,8 @@ class Pipeline {
   /// at tracking_image() too (about every 0.5 s while a face is tracked) and hand all
   /// its boxes to acquire().
   bool wants_switch_check() const { return tracker_.wants_switch_check(gray_time_); }
+  /// \brief How often tracking switched to a clearly larger face so far.
+  std::int64_t face_switches() const { return tracker_.switches(); }
 
   const std::string& avatar_name() const { return avatar_->name; }
   /// \brief The tracker's aligner, fixed at creation: fit() is const and reentrant, so
