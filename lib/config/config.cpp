@@ -98,6 +98,7 @@ struct Field {
   std::function<Issue(const toml::node&, Config&)> assign;
   std::function<Issue(const Config&)> check;
   Kind kind = Kind::kOther;
+  std::vector<std::string_view> choices = {};  ///< an enum key's values (config_choices())
 
   std::string full_key() const { return std::string(table) + "." + std::string(key); }
 };
@@ -250,7 +251,18 @@ template <typename Ref>
 Field enum_field(std::string_view table, std::string_view key, Ref ref,
                  std::vector<std::string_view> choices) {
   const std::string def = ref(defaults());
-  return string_field(table, key, ref, one_of(key, std::move(choices), def));
+  Field f = string_field(table, key, ref, one_of(key, choices, def));
+  f.choices = std::move(choices);
+  return f;
+}
+
+// "auto" (the source's or the sink's own choice), then the names of \p formats.
+template <std::size_t N>
+std::vector<std::string_view> format_names(const PixelFormat (&formats)[N], bool with_auto) {
+  std::vector<std::string_view> names;
+  if (with_auto) names.emplace_back("auto");
+  for (PixelFormat f : formats) names.emplace_back(to_string(f));
+  return names;
 }
 
 Issue check_sinks(const std::vector<std::string>& sinks) {
@@ -291,12 +303,12 @@ Field sinks_field() {
 }
 
 Field output_format_field() {
-  static const std::vector<std::string_view> kChoices = {"yuyv", "i420"};
-  const auto check = one_of("format", kChoices, "yuyv");
-  Field f{"output", "format", {}, {}, Kind::kString};
+  const std::vector<std::string_view> choices = format_names(kOutputFormats, false);
+  const auto check = one_of("format", choices, "yuyv");
+  Field f{"output", "format", {}, {}, Kind::kString, choices};
   f.check = [=](const Config& c) -> Issue {
-    if (c.output.format == PixelFormat::kYuyv || c.output.format == PixelFormat::kI420) {
-      return std::nullopt;
+    for (PixelFormat ok : kOutputFormats) {
+      if (c.output.format == ok) return std::nullopt;
     }
     return check(to_string(c.output.format));
   };
@@ -307,7 +319,7 @@ Field output_format_field() {
     }
     const std::string v = *n.value<std::string>();
     if (auto issue = check(v)) return issue;
-    c.output.format = v == "i420" ? PixelFormat::kI420 : PixelFormat::kYuyv;
+    c.output.format = parse_pixel_format(v).value_or(PixelFormat::kYuyv);  // checked above
     return std::nullopt;
   };
   return f;
@@ -397,7 +409,7 @@ const std::vector<Field>& schema() {
     f.push_back(int_field("camera", "height", camera(&C::Camera::height), kCaptureSize));
     f.push_back(number_field("camera", "fps", camera(&C::Camera::fps), kFpsRange));
     f.push_back(enum_field("camera", "format", camera(&C::Camera::format),
-                           {"auto", "yuyv", "mjpeg", "nv12"}));
+                           format_names(kCaptureFormats, true)));
     f.push_back(number_field("camera", "stall_timeout", camera(&C::Camera::stall_timeout),
                              NumberRule{0, 60, true}));
     f.push_back(number_field("camera", "reopen_interval", camera(&C::Camera::reopen_interval),
@@ -750,6 +762,13 @@ std::vector<std::string> config_keys() {
   std::vector<std::string> keys;
   for (const Field& f : schema()) keys.push_back(f.full_key());
   return keys;
+}
+
+std::vector<std::string> config_choices(std::string_view key) {
+  for (const Field& f : schema()) {
+    if (f.full_key() == key) return {f.choices.begin(), f.choices.end()};
+  }
+  return {};
 }
 
 std::vector<std::filesystem::path> config_search_path() {

@@ -29,7 +29,9 @@ struct Config {
   } camera;
 
   struct Output {
-    std::vector<std::string> sinks;  ///< [output] sinks: sink specs; empty = auto (loopback "guise")
+    /// [output] sinks: sink specs; empty (or "auto") = the PipeWire node when a server
+    /// answers at start and the v4l2loopback device labelled "guise" when it is loaded
+    std::vector<std::string> sinks;
     int width = 1280;                ///< [output] width (even)
     int height = 720;                ///< [output] height (even, at most 4320)
     int fps = 30;                    ///< [output] fps
@@ -110,6 +112,9 @@ Result<void> set_value(Config& config, std::string_view key, std::string_view te
 
 /// \brief Every key the config file accepts, as `table.key`, in the order of the struct.
 std::vector<std::string> config_keys();
+/// \brief The values an enum key (`table.key`) takes, from the same table its parser,
+/// validator and messages use; empty for other keys.
+std::vector<std::string> config_choices(std::string_view key);
 
 /// \brief The drop-ins of \p file: the regular `*.toml` files in `FILE.d/` (for guise.toml:
 /// `guise.toml.d/`), sorted by name. An absent folder gives an empty list.

@@ -13,6 +13,15 @@ namespace guise {
 /// \brief Pixel formats guise reads from cameras or writes to sinks.
 enum class PixelFormat : std::uint8_t { kBgr24, kGray8, kYuyv, kI420, kNv12, kMjpeg };
 
+/// \brief The formats a camera is read in and decoded to BGR, in the order automatic
+/// selection tries them: the one list behind capture, config `camera.format` and its docs.
+/// I420 comes last: cameras rarely offer it, but v4l2loopback producers (and guise's own
+/// i420 output) do.
+inline constexpr PixelFormat kCaptureFormats[] = {PixelFormat::kYuyv, PixelFormat::kMjpeg,
+                                                  PixelFormat::kNv12, PixelFormat::kI420};
+/// \brief The formats the sinks write (config `output.format`).
+inline constexpr PixelFormat kOutputFormats[] = {PixelFormat::kYuyv, PixelFormat::kI420};
+
 const char* to_string(PixelFormat format);
 std::optional<PixelFormat> parse_pixel_format(std::string_view name);
 /// \brief V4L2 fourcc of \p format (V4L2_PIX_FMT_*), 0 for kBgr24's BGR3 etc.

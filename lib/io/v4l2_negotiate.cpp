@@ -14,8 +14,8 @@ namespace guise::io {
 namespace {
 
 int format_rank(PixelFormat f) {
-  for (int i = 0; i < static_cast<int>(std::size(kCaptureFormatOrder)); ++i) {
-    if (kCaptureFormatOrder[i] == f) return i;
+  for (int i = 0; i < static_cast<int>(std::size(kCaptureFormats)); ++i) {
+    if (kCaptureFormats[i] == f) return i;
   }
   return -1;
 }

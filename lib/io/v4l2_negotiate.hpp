@@ -37,13 +37,7 @@ struct Negotiation {
 /// \brief Frame rates within this many fps of the request count as the request (29.97 ~ 30).
 inline constexpr double kFpsTolerance = 0.5;
 
-/// \brief Formats a capture source decodes to BGR, in the order auto selection tries them.
-/// I420 comes last: cameras rarely offer it, but v4l2loopback producers (and guise's own
-/// i420 output) do.
-inline constexpr PixelFormat kCaptureFormatOrder[] = {PixelFormat::kYuyv, PixelFormat::kMjpeg,
-                                                      PixelFormat::kNv12, PixelFormat::kI420};
-
-/// \brief True if a capture source can decode \p format (one of kCaptureFormatOrder).
+/// \brief True if a capture source can decode \p format (one of kCaptureFormats).
 bool capture_decodable(PixelFormat format);
 
 /// \brief Picks the offered mode closest to \p request (propose -> validate).

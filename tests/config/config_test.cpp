@@ -128,6 +128,30 @@ TEST(Config, ShippedFileSetsEveryKeyInItsTable) {
   EXPECT_EQ(seen.size(), config_keys().size());
 }
 
+// Each enum key's values come from one table: the parser takes each, and the docs' row of
+// the key lists each (camera.format once refused i420, which capture decodes).
+TEST(Config, EveryChoiceOfAnEnumKeyIsParsedAndDocumented) {
+  const std::string docs = read_text(test::source_dir() / "docs/config.md");
+  int enums = 0;
+  for (const std::string& key : config_keys()) {
+    const auto choices = config_choices(key);
+    if (choices.empty()) continue;
+    ++enums;
+    const auto row_at = docs.find("| `" + key + "` |");
+    ASSERT_NE(row_at, std::string::npos) << key;
+    const std::string row = docs.substr(row_at, docs.find('\n', row_at) - row_at);
+    for (const std::string& v : choices) {
+      EXPECT_THAT(row, HasSubstr("`" + v + "`")) << "docs/config.md's row of " << key;
+      Config c;
+      EXPECT_TRUE(set_value(c, key, v).ok()) << key << " = " << v;
+    }
+  }
+  EXPECT_GE(enums, 6) << "camera.format, output.format, render.backend/framing/mouth, log_level";
+  const auto capture = config_choices("camera.format");
+  EXPECT_EQ(capture.size(), std::size(kCaptureFormats) + 1) << "auto and every decoded format";
+  EXPECT_NE(std::find(capture.begin(), capture.end(), "i420"), capture.end());
+}
+
 TEST(Config, DocsDescribeEveryKey) {
   const std::string docs = read_text(test::source_dir() / "docs/config.md");
   for (const std::string& key : config_keys()) {
@@ -344,7 +368,7 @@ TEST(ConfigErrors, EnumValuesListTheChoices) {
   EXPECT_THAT(error_of("[output]\nformat = \"rgb24\"\n"),
               HasSubstr("output.format: \"rgb24\" is not one of yuyv, i420"));
   EXPECT_THAT(error_of("[camera]\nformat = \"h264\"\n"),
-              HasSubstr("camera.format: \"h264\" is not one of auto, yuyv, mjpeg, nv12"));
+              HasSubstr("camera.format: \"h264\" is not one of auto, yuyv, mjpeg, nv12, i420"));
   EXPECT_THAT(error_of("[daemon]\nlog_level = \"warning\"\n"),
               HasSubstr("daemon.log_level: \"warning\" is not one of trace, debug, info, warn, "
                         "error, critical, off; did you mean \"warn\"?"));
