@@ -85,17 +85,11 @@ Shared& shared() {
   return s;
 }
 
-// A tight crop of the astronaut's face (10 % of the landmarks' box beside it, 25 % above,
-// 10 % below), as the quality tests make it.
+// A tight crop of the astronaut's face (eval::tight_face_crop()), as the photo tests make it.
 Result<avatar::Avatar> astronaut_crop() {
   auto a = avatar::import_avatar(data_path("skimage/astronaut.png"), {}, *shared().aligner);
   if (!a) return a.error();
-  const auto& p = a->landmarks;
-  const cv::Rect2f box(cv::Point2f(p.col(0).minCoeff(), p.col(1).minCoeff()),
-                       cv::Point2f(p.col(0).maxCoeff(), p.col(1).maxCoeff()));
-  const cv::Rect crop = cv::Rect(cv::Rect2f(box.x - 0.1f * box.width, box.y - 0.25f * box.height,
-                                            1.2f * box.width, 1.35f * box.height)) &
-                        cv::Rect(cv::Point(0, 0), a->image.size());
+  const cv::Rect crop = eval::tight_face_crop(a->landmarks, a->image.size());
   const auto dir = std::filesystem::temp_directory_path() /
                    ("guise-quality-bench." + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);

@@ -439,6 +439,14 @@ std::vector<cv::Mat> run_naive(NaivePuppet& puppet, const std::vector<Features>&
   return out;
 }
 
+cv::Rect tight_face_crop(const avatar::Landmarks& p, cv::Size size) {
+  const cv::Rect2f box(cv::Point2f(p.col(0).minCoeff(), p.col(1).minCoeff()),
+                       cv::Point2f(p.col(0).maxCoeff(), p.col(1).maxCoeff()));
+  return cv::Rect(cv::Rect2f(box.x - 0.1f * box.width, box.y - 0.25f * box.height,
+                             1.2f * box.width, 1.35f * box.height)) &
+         cv::Rect(cv::Point(0, 0), size);
+}
+
 cv::Rect face_region(const Features& d, double scale, double margin) {
   const double w = d.box.width * scale, h = d.box.height * scale;
   return cv::Rect(cvRound(d.box.x * scale - margin * w), cvRound(d.box.y * scale - margin * h),

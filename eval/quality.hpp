@@ -164,6 +164,12 @@ std::vector<cv::Mat> run_naive(NaivePuppet& puppet, const std::vector<Features>&
 /// region the privacy check compares), scaled by \p scale into the output frame.
 cv::Rect face_region(const Features& driver, double scale = 1.0, double margin = 0.0);
 
+/// \brief A tight crop of the face with \p points in an image of \p size, as a passport
+/// photo is cut: the landmarks' box with a tenth of its width on each side, a quarter of
+/// its height above and a tenth below, inside the image. The photo tests and the quality
+/// benchmark make their second avatar from the astronaut with it.
+cv::Rect tight_face_crop(const avatar::Landmarks& points, cv::Size size);
+
 /// \brief Per frame, the NCC of the driver's face region (its detector box plus
 /// kPrivacyMargin) against the output at the same place (the output resized to the
 /// driver's size); frames where the driver shows no face are skipped.

@@ -42,15 +42,9 @@ struct Photos {
   std::vector<avatar::Avatar> avatars;  // takeo, astronaut, the astronaut's face crop
 };
 
-// A tight crop of the astronaut's face, as a passport photo would be: the landmarks' box
-// with a tenth of its size around it.
+// A tight crop of the astronaut's face, as a passport photo would be (tight_face_crop()).
 fs::path astronaut_crop(const avatar::Avatar& astronaut) {
-  const auto& p = astronaut.landmarks;
-  const cv::Rect2f box(cv::Point2f(p.col(0).minCoeff(), p.col(1).minCoeff()),
-                       cv::Point2f(p.col(0).maxCoeff(), p.col(1).maxCoeff()));
-  const cv::Rect crop = cv::Rect(cv::Rect2f(box.x - 0.1f * box.width, box.y - 0.25f * box.height,
-                                            1.2f * box.width, 1.35f * box.height)) &
-                        cv::Rect(cv::Point(0, 0), astronaut.image.size());
+  const cv::Rect crop = tight_face_crop(astronaut.landmarks, astronaut.image.size());
   const fs::path path = test::temp_dir("photo") / "astronaut-crop.png";
   EXPECT_TRUE(cv::imwrite(path.string(), astronaut.image(crop)));
   return path;

@@ -79,12 +79,7 @@ Result<avatar::Avatar> astronaut() {
 Result<avatar::Avatar> astronaut_crop() {
   auto a = astronaut();
   if (!a) return a.error();
-  const auto& p = a->landmarks;
-  const cv::Rect2f box(cv::Point2f(p.col(0).minCoeff(), p.col(1).minCoeff()),
-                       cv::Point2f(p.col(0).maxCoeff(), p.col(1).maxCoeff()));
-  const cv::Rect crop = cv::Rect(cv::Rect2f(box.x - 0.1f * box.width, box.y - 0.25f * box.height,
-                                            1.2f * box.width, 1.35f * box.height)) &
-                        cv::Rect(cv::Point(0, 0), a->image.size());
+  const cv::Rect crop = tight_face_crop(a->landmarks, a->image.size());
   const auto path = test::temp_dir("quality") / "astronaut-crop.png";
   if (!cv::imwrite(path.string(), a->image(crop))) {
     return make_error(Errc::kIo, "cannot write " + path.string());
