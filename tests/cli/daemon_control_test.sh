@@ -91,7 +91,7 @@ kill $sub; wait $sub 2>/dev/null
 check "events: avatar-changed with its switch time" grep -q '"switch_ms":[0-9.]*},"event":"avatar-changed"' "$T/events"
 check "events: paused, resumed" sh -c "grep -q '\"event\":\"paused\"' '$T/events' && grep -q '\"event\":\"resumed\"' '$T/events'"
 
-printf '\x00\x01garbage\n{"cmd":\n' | timeout 5 python3 -c '
+printf '\x00\x01garbage\n{"cmd":\n' | timeout $((5 * WAIT_SCALE)) python3 -c '
 import socket, sys
 s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
 s.recv(4096); s.sendall(sys.stdin.buffer.read()); s.shutdown(socket.SHUT_WR)

@@ -44,7 +44,7 @@ expect_refused "set background /dev/zero: not a regular image file" \
   '"/dev/zero" is a character device, not a regular image file' background /dev/zero
 
 # The protocol: calibrate takes no argument but the refused --expressions; ids stay exact.
-timeout 10 python3 - "$SOCK" >"$T/replies" <<'EOF'
+timeout $((10 * WAIT_SCALE)) python3 - "$SOCK" >"$T/replies" <<'EOF'
 import json, socket, sys
 s = socket.socket(socket.AF_UNIX)
 s.connect(sys.argv[1])
@@ -70,7 +70,7 @@ check "calibrate without arguments still works" test $? = 0
 
 # The config replaced by a fifo: reload is refused with the path, at once.
 rm "$CONF" && mkfifo "$CONF"
-timeout 20 "$GUISECTL" reload 2>"$T/err"
+timeout $((20 * WAIT_SCALE)) "$GUISECTL" reload 2>"$T/err"
 rc=$?
 check "reload of a fifo config fails at once (exit $rc)" test $rc = 1
 check "reload of a fifo config names it" grep -q "$CONF is a fifo, not a regular file" "$T/err"

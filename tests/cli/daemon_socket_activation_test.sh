@@ -17,7 +17,7 @@ DAEMON_ARGS=(--source "replay:$CLIP?loop=1" --sink "y4m:$T/out.y4m" --size 320x2
 mkdir -m 0700 "$XDG_RUNTIME_DIR/guise"
 
 raw_ping() {  # raw_ping SOCKET: the protocol's ping, which guisectl has no command for
-  timeout 10 python3 -c '
+  timeout $((10 * WAIT_SCALE)) python3 -c '
 import json, socket, sys
 s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
 f = s.makefile("rwb")
@@ -83,13 +83,13 @@ expect_refusal() {
   check "$name: the message says what guised.socket should say" grep -q "single ListenStream=" "$T/$name.log"
 }
 
-timeout 60 systemd-socket-activate "${PASS_ENV[@]}" -l "$T/a.sock" -l "$T/b.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
+timeout $((60 * WAIT_SCALE)) systemd-socket-activate "${PASS_ENV[@]}" -l "$T/a.sock" -l "$T/b.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
   2>"$T/two.log" &
 p=$!
 wait_for 10 test -S "$T/b.sock" && trigger "$T/a.sock"
 expect_refusal two "$p" "passed 2 file descriptors (LISTEN_FDS=2: fd 3: an AF_UNIX SOCK_STREAM socket listening on $T/a.sock; fd 4: an AF_UNIX SOCK_STREAM socket listening on $T/b.sock)"
 
-timeout 60 systemd-socket-activate "${PASS_ENV[@]}" --datagram -l "$T/d.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
+timeout $((60 * WAIT_SCALE)) systemd-socket-activate "${PASS_ENV[@]}" --datagram -l "$T/d.sock" "$GUISED" "${DAEMON_ARGS[@]}" \
   2>"$T/dgram.log" &
 p=$!
 wait_for 10 test -S "$T/d.sock" &&
@@ -98,7 +98,7 @@ expect_refusal dgram "$p" "passed fd 3 (LISTEN_FDS=1), which is an AF_UNIX SOCK_
 
 echo "not a socket" >"$T/plain"
 # exec keeps the pid, so LISTEN_PID=$$ names guised, as systemd would.
-timeout 60 bash -c 'export LISTEN_PID=$$ LISTEN_FDS=1; exec "$@" 3<"'"$T/plain"'"' _ "$GUISED" \
+timeout $((60 * WAIT_SCALE)) bash -c 'export LISTEN_PID=$$ LISTEN_FDS=1; exec "$@" 3<"'"$T/plain"'"' _ "$GUISED" \
   "${DAEMON_ARGS[@]}" 2>"$T/file.log" &
 expect_refusal file $! "passed fd 3 (LISTEN_FDS=1), which is a regular file ($T/plain)"
 check "no refused daemon wrote output" test ! -e "$T/out.y4m.partial"

@@ -30,8 +30,19 @@ probe() {
 }
 json() { python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])' "$1" "$2"; }
 # wait_for SECONDS COMMAND...: polls a condition (not a timing assumption) up to a limit.
+# wait_for's limits are bounds on how long an event may take, at the plain build's speed.
+# A sanitizer build runs several times slower (ThreadSanitizer 5-15x, more on a loaded
+# machine: guised took over 20 s to load its models there), so its bounds stretch by
+# WAIT_SCALE; GUISE_TEST_WAIT_SCALE sets it for a slow machine.
+if [ -n "${GUISE_TEST_WAIT_SCALE:-}" ]; then
+  WAIT_SCALE=$GUISE_TEST_WAIT_SCALE
+elif [ -n "${GUISE_SANITIZED:-}" ]; then
+  WAIT_SCALE=6
+else
+  WAIT_SCALE=1
+fi
 wait_for() {
-  local limit=$1; shift
+  local limit=$(($1 * WAIT_SCALE)); shift
   local end=$((SECONDS + limit))
   until "$@"; do
     [ $SECONDS -ge $end ] && return 1
