@@ -47,13 +47,19 @@ guise_tests(render guise_render guise_training)  # guise_training: the texture b
 guise_tests(ipc guise_ipc)
 guise_tests(pipeline guise_pipeline guise_eval)  # guise_eval: the slow quality and photo tests
 
-# Whole-program tests (shell, driving the real binaries); see tests/cli/.
+# Whole-program tests (shell, driving the real binaries); see tests/cli/. A
+# *_slow_test.sh (whole real-time clips) carries label slow, so `scripts/test --quick`
+# and the sanitizer runs leave it out.
 file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.sh)
 foreach(t ${cli_tests})
   get_filename_component(name ${t} NAME_WE)
+  set(label cli)
+  if(name MATCHES "_slow_test$")
+    set(label slow)
+  endif()
   add_test(NAME cli.${name} COMMAND bash ${t})
   set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" SKIP_RETURN_CODE 77
-                       TIMEOUT 300 LABELS cli)
+                       TIMEOUT 300 LABELS ${label})
 endforeach()
 
 # Fuzzers of every parser of untrusted input (clang, libFuzzer, ASan+UBSan), a fixed

@@ -88,7 +88,10 @@ for b in "${unit_bins[@]}"; do
 done
 
 if [ ${#cli_tests[@]} = 0 ]; then
-  for t in "$src"/tests/cli/*_test.sh; do cli_tests+=("$(basename "$t" _test.sh)"); done
+  for t in "$src"/tests/cli/*_test.sh; do
+    case $t in *_slow_test.sh) continue ;; esac  # the slow tier is the plain build's
+    cli_tests+=("$(basename "$t" _test.sh)")
+  done
 fi
 for t in "${cli_tests[@]}"; do
   say "cli.$t"
