@@ -59,6 +59,11 @@ constexpr float kNeck[][2] = {{0.30f, 0.30f},  {0.50f, 0.05f}, {1.10f, -0.10f},
 // Fewer background samples than this (work pixels): no background to model (a face filling
 // the frame); the seeded person region is the matte.
 constexpr int kMinBackgroundSamples = 400;
+// A work copy whose every channel varies by less than this (standard deviation, levels) has
+// no colour to tell the person from the background (one flat colour): the seeded person
+// region is the matte. GrabCut's re-learnt colour models are degenerate there, and each of
+// its iterations took about 10 s on a 320x240 flat grey image.
+constexpr double kMinContrast = 0.5;
 // Holes in the cut smaller than this fraction of W * H are filled (a badge or a patch on
 // the clothes, glints, shadows in the hair); bigger ones (between an arm and the body)
 // are left as background.
@@ -413,8 +418,11 @@ Result<cv::Mat> compute_matte(const cv::Mat& bgr, const Landmarks& landmarks, co
   const cv::Mat prior = (labels & 1) != 0;  // sure and probable person
   const int nfg = cv::countNonZero(seeds.train_fg), nbg = cv::countNonZero(seeds.train_bg);
   cv::Mat cut, bgd, fgd;  // bgd, fgd: GrabCut's colour models
-  if (nbg < kMinBackgroundSamples || nfg < kMinBackgroundSamples) {
-    cut = prior;  // a face filling the frame: no background to model
+  cv::Scalar mean, spread;
+  cv::meanStdDev(input, mean, spread);
+  const bool flat = std::max({spread[0], spread[1], spread[2]}) < kMinContrast;
+  if (nbg < kMinBackgroundSamples || nfg < kMinBackgroundSamples || flat) {
+    cut = prior;  // a face filling the frame, or one flat colour: no background to model
   } else {
     // GrabCut's models learnt from the confident zones only (its own start would learn
     // them from every pixel, the uncertain ones too), a cut with them frozen, then its

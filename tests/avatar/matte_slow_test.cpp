@@ -269,6 +269,11 @@ TEST(Matte, RejectsBadInput) {
   auto flat = compute_matte(cv::Mat(256, 256, CV_8UC3, cv::Scalar(90, 90, 90)), l);
   ASSERT_TRUE(flat.ok()) << flat.error().message;
   EXPECT_EQ(flat->size(), cv::Size(256, 256));
+  // With no colour to go by, the matte is the region seeded from the face: the face is
+  // person and the corners above the head are background.
+  EXPECT_EQ(flat->at<uchar>(cvRound(l(30, 1)), cvRound(l(30, 0))), 255);
+  EXPECT_EQ(flat->at<uchar>(0, 0), 0);
+  EXPECT_EQ(flat->at<uchar>(0, 255), 0);
 }
 
 TEST(Matte, ImportedPhotoHasAMatteThatTheLoadKeeps) {
