@@ -134,8 +134,7 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
   return a;
 }
 
-Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
-                             const track::Aligner& aligner) {
+Result<cv::Mat> read_photo(const std::filesystem::path& image_path) {
   // A regular file: empty, not an image, or huge (refused from its header, before decoding
   // takes gigabytes), each with its own message. A folder is refused; anything else (a
   // fifo: the import waits, off the control thread, for what is written into it) is
@@ -159,6 +158,11 @@ Result<Avatar> import_avatar(const std::filesystem::path& image_path, const Impo
                       fmt::format("{}: cannot read the image (missing, or not PNG/JPEG/PPM)",
                                   image_path.string()));
   }
+  return bgr;
+}
+
+Result<Avatar> import_photo(const cv::Mat& bgr, const std::filesystem::path& image_path,
+                            const ImportOptions& options, const track::Aligner& aligner) {
   ImportOptions o = options;
   if (o.name.empty()) o.name = image_path.stem().string();
   auto a = annotate_image(bgr, o, aligner, image_path.string());
@@ -169,6 +173,13 @@ Result<Avatar> import_avatar(const std::filesystem::path& image_path, const Impo
   }
   a->matte = std::move(*matte);
   return a;
+}
+
+Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
+                             const track::Aligner& aligner) {
+  auto bgr = read_photo(image_path);
+  if (!bgr) return bgr.error();
+  return import_photo(*bgr, image_path, options, aligner);
 }
 
 }  // namespace guise::avatar

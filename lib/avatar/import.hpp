@@ -39,8 +39,19 @@ struct ImportOptions {
 Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& options,
                               const track::Aligner& aligner, const std::string& origin = "image");
 
-/// \brief Reads \p image_path (PNG/JPEG/PPM), annotate_image()s it and computes its
-/// foreground matte (compute_matte(), Avatar::matte).
+/// \brief Reads the photo at \p image_path (PNG/JPEG/PPM) as 8-bit BGR. A folder, an empty
+/// file, a file that is not an image and a huge one (refused from its header) each get
+/// their own message naming the path. Anything else but a regular file (a FIFO) is decoded
+/// as it comes, so the call waits for its writer.
+Result<cv::Mat> read_photo(const std::filesystem::path& image_path);
+
+/// \brief annotate_image()s \p bgr, read from \p image_path, and computes its foreground
+/// matte (compute_matte(), Avatar::matte). The avatar's name is \p options' name, else the
+/// file's stem.
+Result<Avatar> import_photo(const cv::Mat& bgr, const std::filesystem::path& image_path,
+                            const ImportOptions& options, const track::Aligner& aligner);
+
+/// \brief read_photo() then import_photo().
 Result<Avatar> import_avatar(const std::filesystem::path& image_path, const ImportOptions& options,
                              const track::Aligner& aligner);
 

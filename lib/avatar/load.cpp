@@ -25,9 +25,12 @@ Result<Avatar> load_path(const fs::path& p) {
   std::error_code ec;
   if (fs::is_directory(p, ec)) return load_package(p);
   if (is_image_file(p)) {
+    // The photo first: a bad one is refused at once, not after the model has loaded.
+    auto bgr = read_photo(p);
+    if (!bgr) return bgr.error();
     auto aligner = track::Aligner::load();
     if (!aligner) return aligner.error();
-    return import_avatar(p, {}, **aligner);
+    return import_photo(*bgr, p, {}, **aligner);
   }
   return make_error(Errc::kUnsupported,
                     fmt::format("avatar '{}': not an avatar package folder nor a PNG/JPEG image",

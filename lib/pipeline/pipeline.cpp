@@ -122,14 +122,17 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
                                   settings.output.width, settings.output.height));
   }
   if (auto r = check_smoothing(settings.smoothing_hz, settings.smoothing_beta); !r) return r.error();
-  track::TrackerOptions tracker_options;
-  tracker_options.point_smoothing.face.min_cutoff_hz = settings.smoothing_hz;
-  tracker_options.point_smoothing.face.beta = settings.smoothing_beta;
   if (!(settings.switch_area_ratio >= 1.f) || settings.switch_checks < 1) {
     return make_error(Errc::kInvalidArgument,
                       fmt::format("switch area ratio {} / checks {}: the ratio must be >= 1 and "
                                   "the checks >= 1", settings.switch_area_ratio, settings.switch_checks));
   }
+  // The avatar first: a bad one is refused before the models load and the renderer starts.
+  auto first = avatar::load_avatar(settings.avatar, settings.avatar_dir);
+  if (!first) return first.error();
+  track::TrackerOptions tracker_options;
+  tracker_options.point_smoothing.face.min_cutoff_hz = settings.smoothing_hz;
+  tracker_options.point_smoothing.face.beta = settings.smoothing_beta;
   tracker_options.face_choice.switch_area_ratio = settings.switch_area_ratio;
   tracker_options.face_choice.switch_checks = settings.switch_checks;
   auto tracker = track::Tracker::create(tracker_options);
@@ -158,7 +161,7 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
   if (!renderer) return renderer.error();
   std::unique_ptr<Pipeline> p(new Pipeline(settings, std::move(*tracker), std::move(*transfer),
                                            std::move(*renderer)));
-  if (auto r = p->use_avatar(settings.avatar); !r) return r.error();
+  if (auto r = p->use_avatar(std::move(*first)); !r) return r.error();
   return p;
 }
 
