@@ -3,9 +3,7 @@
 // explains held-out frames. Label slow: `scripts/test --quick` leaves these out.
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <iostream>
-#include <sstream>
 
 #include "models/training_data.hpp"
 #include "render/texture_basis.hpp"
@@ -18,13 +16,6 @@ namespace {
 // its mean square): a real improvement over adding nothing, with room for the thin data
 // (the committed model explains more; the test prints the figure).
 constexpr double kMinHeldOutExplained = 0.05;
-
-std::string committed(const char* name) {
-  std::ifstream f(guise::test::source_dir() / "models" / name, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 struct Trained {
   TextureBasis basis;
@@ -51,7 +42,7 @@ const Trained& trained() {
 TEST(TextureBasis, CommittedFileIsWhatTheToolBuilds) {
   const Trained& t = trained();
   ASSERT_TRUE(t.error.empty()) << t.error;
-  EXPECT_EQ(serialize_texture_basis(t.basis), committed("texture_basis.txt"))
+  EXPECT_EQ(serialize_texture_basis(t.basis), guise::test::committed_model("texture_basis.txt"))
       << "models/texture_basis.txt is stale: rebuild it with build/models/train_texture_basis "
          "--out models/texture_basis.txt";
 }

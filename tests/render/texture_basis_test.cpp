@@ -3,10 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <fstream>
 #include <iostream>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "render/access.hpp"
 #include "render/avatar_renderer.hpp"
@@ -20,15 +18,8 @@ constexpr float kMeasureTolerance = 1e-4f;  // measures under a similarity, eye-
 constexpr float kSmileWeight = 1.f;
 constexpr double kGlesCpuMad = 2.0;  // grey levels, the bound for the two backends
 
-std::string committed(const char* name) {
-  std::ifstream f(guise::test::source_dir() / "models" / name, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 TextureBasis committed_basis() {
-  auto b = parse_texture_basis(committed("texture_basis.txt"), "models/texture_basis.txt");
+  auto b = parse_texture_basis(guise::test::committed_model("texture_basis.txt"), "models/texture_basis.txt");
   EXPECT_TRUE(b.ok()) << b.error().message;
   return b.ok() ? *b : TextureBasis{};
 }
@@ -36,7 +27,7 @@ TextureBasis committed_basis() {
 TEST(TextureBasis, TextFormRoundTripsAndErrorsNameTheLine) {
   const TextureBasis b = committed_basis();
   ASSERT_GT(b.size, 0);
-  EXPECT_EQ(serialize_texture_basis(b), committed("texture_basis.txt"));
+  EXPECT_EQ(serialize_texture_basis(b), guise::test::committed_model("texture_basis.txt"));
   auto bad = parse_texture_basis("guise-texture-basis 1\nsize 64\nparams 3\n", "t.txt");
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().message.find("t.txt:3"), std::string::npos) << bad.error().message;

@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -38,6 +40,13 @@ std::filesystem::path data_path(std::string_view name) {
 #endif
 std::filesystem::path source_dir() { return env_path("GUISE_SOURCE_DIR", GUISE_TEST_SOURCE_DIR); }
 std::filesystem::path build_dir() { return env_path("GUISE_BUILD_DIR", GUISE_TEST_BUILD_DIR); }
+
+std::string committed_model(std::string_view name) {
+  std::ifstream in(source_dir() / "models" / std::string(name), std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 std::filesystem::path temp_dir(std::string_view tag) {
   std::string tmpl = (std::filesystem::temp_directory_path() /

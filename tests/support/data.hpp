@@ -1,6 +1,7 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
 #include <string_view>
 
 namespace guise::test {
@@ -14,6 +15,10 @@ std::filesystem::path data_path(std::string_view name);
 /// \brief The source tree (GUISE_SOURCE_DIR) and build tree (GUISE_BUILD_DIR).
 std::filesystem::path source_dir();
 std::filesystem::path build_dir();
+
+/// \brief The bytes of the committed model file models/\p name in the source tree (empty
+/// when it cannot be read; the caller's comparison or parse then fails and says so).
+std::string committed_model(std::string_view name);
 
 /// \brief A fresh, empty temporary directory for one test, removed by the OS' tmp cleaning.
 std::filesystem::path temp_dir(std::string_view tag);

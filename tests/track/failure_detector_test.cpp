@@ -1,7 +1,5 @@
 #include "track/failure_detector.hpp"
 
-#include <fstream>
-#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -13,13 +11,6 @@
 namespace guise::track {
 namespace {
 
-std::string committed(const char* name) {
-  std::ifstream in(guise::test::source_dir() / "models" / name, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 TEST(FailureDetector, ParseErrorsNameFileAndLine) {
   auto m = parse_failure_model("guise-failure-svm 1\npatch 7\n", "svm.txt");
   ASSERT_FALSE(m.ok());
@@ -27,7 +18,7 @@ TEST(FailureDetector, ParseErrorsNameFileAndLine) {
 }
 
 TEST(FailureDetector, FlatPatchHasNoFeatures) {
-  auto shape = parse_shape_model(committed("shape_model.txt"), "models/shape_model.txt");
+  auto shape = parse_shape_model(guise::test::committed_model("shape_model.txt"), "models/shape_model.txt");
   ASSERT_TRUE(shape.ok());
   const Shape2D ref = failure_reference_shape(shape->mean);
   const cv::Mat grey(200, 200, CV_8UC1, cv::Scalar(128));

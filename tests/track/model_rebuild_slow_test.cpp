@@ -2,8 +2,6 @@
 // code (models/), compared byte for byte: the shape model (seconds) and the failure
 // detector's SVM (about a minute). Label slow: `scripts/test --quick` leaves these out.
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -18,24 +16,18 @@
 namespace guise::track {
 namespace {
 
-std::string committed(const char* name) {
-  std::ifstream in(guise::test::source_dir() / "models" / name, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 TEST(ShapeModel, CommittedFileIsWhatTheToolBuilds) {
   auto inputs = shape_model_inputs(default_data_dir());
   ASSERT_TRUE(inputs.ok()) << inputs.error().message;
-  EXPECT_EQ(serialize_shape_model(build_shape_model(inputs.value())), committed("shape_model.txt"))
+  EXPECT_EQ(serialize_shape_model(build_shape_model(inputs.value())),
+            guise::test::committed_model("shape_model.txt"))
       << "models/shape_model.txt is stale: rebuild it with build/models/build_shape_model "
          "--out models/shape_model.txt";
 }
 
 // Retrains the SVM from the registry data (about a minute) and compares bytes.
 TEST(FailureDetector, CommittedFileIsWhatTheToolBuilds) {
-  auto shape = parse_shape_model(committed("shape_model.txt"), "models/shape_model.txt");
+  auto shape = parse_shape_model(guise::test::committed_model("shape_model.txt"), "models/shape_model.txt");
   ASSERT_TRUE(shape.ok());
   auto aligner = Aligner::load();
   ASSERT_TRUE(aligner.ok()) << aligner.error().message;
@@ -51,7 +43,7 @@ TEST(FailureDetector, CommittedFileIsWhatTheToolBuilds) {
               "%.1f%% of held-out positives, rejects %.1f%% of held-out negatives\n",
               rep.train_pos, rep.train_neg, rep.held_pos, rep.held_neg, 100 * rep.held_pos_accept,
               100 * rep.held_neg_reject);
-  EXPECT_EQ(serialize_failure_model(m), committed("failure_svm.txt"))
+  EXPECT_EQ(serialize_failure_model(m), guise::test::committed_model("failure_svm.txt"))
       << "models/failure_svm.txt is stale: rebuild it with build/models/train_failure_detector "
          "--shape-model models/shape_model.txt --out models/failure_svm.txt";
 }

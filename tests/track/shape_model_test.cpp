@@ -1,7 +1,5 @@
 #include "track/shape_model.hpp"
 
-#include <fstream>
-#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -14,15 +12,8 @@ namespace {
 constexpr float kPoseToleranceDeg = 0.5f;   // exact synthetic projections
 constexpr float kSymmetryToleranceMm = 1e-3f;
 
-std::string committed(const char* name) {
-  std::ifstream in(guise::test::source_dir() / "models" / name, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 ShapeModel model() {
-  auto m = parse_shape_model(committed("shape_model.txt"), "models/shape_model.txt");
+  auto m = parse_shape_model(guise::test::committed_model("shape_model.txt"), "models/shape_model.txt");
   EXPECT_TRUE(m.ok()) << (m.ok() ? "" : m.error().message);
   return m.value();
 }
