@@ -85,18 +85,8 @@ const test::TwoFaceClip& clip_b() {
       cv::resize(carphone()[i], small, cv::Size(), k, k, cv::INTER_LINEAR);
       bg_at = cv::Point(640 - small.cols - 4, 4);
       test::paste_blurred(f, small, bg_at, 1.5);
-      cv::Mat n(f.size(), CV_32F);
-      for (auto it = n.begin<float>(); it != n.end<float>(); ++it) *it = noise(rng);
-      cv::Mat ff;
-      f.convertTo(ff, CV_32F);
-      ff += n;
-      ff.convertTo(f, CV_8U);
-      Shape2D p = user.points;
-      p.col(0).array() += static_cast<float>(at.x);
-      p.col(1).array() += static_cast<float>(at.y);
-      c.user.push_back(p);
-      c.frames.push_back(f);
-      c.user_visible.push_back(true);
+      test::add_noise(f, rng, noise);
+      test::add_user_frame(c, f, user.points, at);
     }
     // The carphone face's place in its own frame, roughly (it moves a little): the
     // central part of the 176x144 frame.
@@ -241,16 +231,8 @@ const test::TwoFaceClip& clip_same_place() {
       const cv::Point at(cvRound(want.x() - have.x()) + dx, cvRound(want.y() - have.y()));
       cv::Mat f(480, 640, CV_8UC1, cv::Scalar(160));
       test::paste_blurred(f, user.gray, at, 0.0);
-      cv::Mat ff;
-      f.convertTo(ff, CV_32F);
-      for (auto it = ff.begin<float>(); it != ff.end<float>(); ++it) *it += noise(rng);
-      ff.convertTo(f, CV_8U);
-      Shape2D p = user.points;
-      p.col(0).array() += static_cast<float>(at.x);
-      p.col(1).array() += static_cast<float>(at.y);
-      c.frames.push_back(f);
-      c.user.push_back(p);
-      c.user_visible.push_back(true);
+      test::add_noise(f, rng, noise);
+      test::add_user_frame(c, f, user.points, at);
     }
     return c;
   }();

@@ -78,6 +78,26 @@ struct TwoFaceClip {
   std::vector<bool> user_visible;
 };
 
+/// Adds \p noise (drawn from \p rng, pixel by pixel in raster order) to the 8-bit \p frame,
+/// saturating: a camera's sensor noise on a composed frame.
+inline void add_noise(cv::Mat& frame, std::mt19937& rng, std::normal_distribution<float>& noise) {
+  cv::Mat f;
+  frame.convertTo(f, CV_32F);
+  for (auto it = f.begin<float>(); it != f.end<float>(); ++it) *it += noise(rng);
+  f.convertTo(frame, CV_8U);
+}
+
+/// Appends \p frame to \p clip, with the user visible and their landmarks \p points moved to
+/// where the face was pasted (\p at).
+inline void add_user_frame(TwoFaceClip& clip, cv::Mat frame, const Shape2D& points, cv::Point at) {
+  Shape2D p = points;
+  p.col(0).array() += static_cast<float>(at.x);
+  p.col(1).array() += static_cast<float>(at.y);
+  clip.frames.push_back(std::move(frame));
+  clip.user.push_back(std::move(p));
+  clip.user_visible.push_back(true);
+}
+
 /// Blanks the user's face (landmark box + 10%) on frames [start, start + n).
 inline void occlude_user(TwoFaceClip& clip, int start, int n) {
   for (int i = start; i < start + n && i < static_cast<int>(clip.frames.size()); ++i) {
