@@ -89,10 +89,17 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
                              capture_format(c.camera.format)};
   io::ReplayOptions replay;
   replay.realtime = true;  // in the daemon a recording stands in for a camera
-  auto source = io::open_source(e->options_.source, request, replay);
+  // A camera given by path that is not plugged in yet is waited for, and that is said
+  // once, here; any other failure to open it ends the start.
+  auto source = io::open_source_or_wait(e->options_.source, request, replay, &e->waiting_for_);
   if (!source) return source.error();
   e->source_ = std::move(*source);
   spdlog::info("source: {}", e->source_->info().description);
+  if (!e->waiting_for_.empty()) {
+    spdlog::warn("camera: {} (checked every {:.1f} s); the output shows the neutral avatar "
+                 "meanwhile",
+                 e->waiting_for_, c.camera.reopen_interval);
+  }
 
   std::vector<std::string> y4m_targets;
   for (const auto& spec : e->options_.sinks) {
@@ -163,7 +170,7 @@ void Engine::capture_loop() {
   TimestampNs last_frame = monotonic_now_ns();
   bool lost = false;
   TimestampNs next_reopen = 0;
-  std::string last_reopen_error;
+  std::string last_reopen_error = waiting_for_;  // create() said that one already
   bool restart = false;
   while (!stop_.load()) {
     if (lost) {

@@ -153,6 +153,7 @@ class Engine {
   std::atomic<bool> finished_{false};
   std::atomic<bool> ready_{false};
   std::atomic<bool> camera_ok_{false};
+  std::string waiting_for_;  // why the camera is not open yet at start (absent), else empty
   std::atomic<TimestampNs> started_ns_{0};  // set by start(); the control thread reads it
   std::atomic<TimestampNs> first_out_ns_{0};
   std::atomic<TimestampNs> last_out_ns_{0};

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 #include <string_view>
 
 #include "core/result.hpp"
@@ -15,6 +16,16 @@ namespace guise::io {
 /// \p replay_defaults applies to replay sources (the daemon replays in real time).
 Result<std::unique_ptr<Source>> open_source(std::string_view spec, const CaptureRequest& request,
                                             ReplayOptions replay_defaults = {});
+
+/// \brief As open_source(), but a V4L2 camera given by path (`v4l2:/dev/videoN`) that does
+/// not exist yet is no error: the source returned waits for it. Its read() answers
+/// kDeviceLost and its reopen() kNotFound, both with one unchanging message, until the
+/// node appears; then reopen() opens it and the source is that camera from then on.
+/// \p waiting, when given, gets that message when the camera is absent (else it is emptied).
+Result<std::unique_ptr<Source>> open_source_or_wait(std::string_view spec,
+                                                    const CaptureRequest& request,
+                                                    ReplayOptions replay_defaults = {},
+                                                    std::string* waiting = nullptr);
 
 /// \brief Opens a sink from its spec text (`v4l2:...`, `y4m:PATH`, `pipewire[:NAME]`,
 /// `preview`).

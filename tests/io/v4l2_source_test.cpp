@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "io/devices.hpp"
+#include "io/open.hpp"
 #include "io/v4l2_device.hpp"
 #include "support/data.hpp"
 
@@ -41,6 +42,37 @@ TEST(V4l2Source, MissingDeviceIsNotFoundAndListsCameras) {
   const auto& m = s.error().message;
   EXPECT_TRUE(contains(m, "/dev/video-guise-missing")) << m;
   EXPECT_TRUE(contains(m, "cameras here") || contains(m, "no V4L2 camera")) << m;
+}
+
+TEST(V4l2Source, AbsentPathIsWaitedForWithOneMessage) {
+  std::string waiting;
+  auto s = open_source_or_wait("v4l2:/dev/video-guise-absent", {}, {}, &waiting);
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  EXPECT_TRUE(contains(waiting, "'/dev/video-guise-absent' does not exist yet")) << waiting;
+  EXPECT_TRUE(contains((*s)->info().description, "not there yet")) << (*s)->info().description;
+  auto frame = (*s)->read(10ms);
+  ASSERT_FALSE(frame.ok());
+  EXPECT_EQ(frame.error().code, Errc::kDeviceLost);
+  EXPECT_EQ(frame.error().message, waiting);
+  for (int i = 0; i < 2; ++i) {  // the same words every time: the daemon says them once
+    auto r = (*s)->reopen();
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, Errc::kNotFound);
+    EXPECT_EQ(r.error().message, waiting);
+  }
+  (*s)->interrupt();  // nothing to wake yet; must not crash
+}
+
+TEST(V4l2Source, OnlyAnAbsentPathIsWaitedFor) {
+  std::string waiting = "stale";
+  auto null = open_source_or_wait("v4l2:/dev/null", {}, {}, &waiting);
+  ASSERT_FALSE(null.ok());
+  EXPECT_EQ(null.error().code, Errc::kUnsupported);
+  EXPECT_TRUE(waiting.empty());
+  auto named = open_source_or_wait("v4l2:no-such-camera-name", {}, {}, &waiting);
+  ASSERT_FALSE(named.ok());
+  EXPECT_EQ(named.error().code, Errc::kNotFound);
+  EXPECT_TRUE(waiting.empty());
 }
 
 TEST(V4l2Source, DevNullIsNotAV4l2Device) {
@@ -75,6 +107,42 @@ TEST(V4l2Source, FindCameraDeviceNeverReturnsALoopback) {
     if (d.path == *cam) {
       EXPECT_FALSE(d.loopback()) << d.describe();
       EXPECT_TRUE(d.capture()) << d.describe();
+    }
+  }
+}
+
+// --- a real USB webcam (uvcvideo; the emulated one of tests/e2e/uvc/) ------------------
+// GUISE_TEST_WEBCAM=/dev/videoN names it; it offers MJPEG at 640x480 and 1280x720 at 30 and
+// 15 fps, YUYV at 640x480 at both and at 1280x720 at 15 only, as USB 2 webcams do. A
+// v4l2loopback device that offers capture (guise's own output while guised runs) may sit
+// beside it.
+TEST(V4l2SourceWebcam, AutoPickAndFormatChoice) {
+  const char* env = std::getenv("GUISE_TEST_WEBCAM");
+  if (!env || !*env) GTEST_SKIP() << "no webcam named (set GUISE_TEST_WEBCAM=/dev/videoN)";
+  const std::string webcam = env;
+  // v4l2: is the webcam, never a loopback device
+  const auto picked = find_camera_device();
+  ASSERT_TRUE(picked.has_value());
+  EXPECT_EQ(*picked, webcam);
+  struct Case {
+    CaptureRequest request;
+    std::string mode;
+  };
+  // 1280x720 at 30: only MJPEG has that rate there (the rate counts before the format
+  // order); 640x480 at 15: YUYV, first in the order; 1280x720 as YUYV: its 15 fps
+  for (const Case& c : {Case{{1280, 720, 30, std::nullopt}, "1280x720 MJPG 30 fps"},
+                        Case{{640, 480, 15, std::nullopt}, "640x480 YUYV 15 fps"},
+                        Case{{1280, 720, 30, PixelFormat::kYuyv}, "1280x720 YUYV 15 fps"}}) {
+    auto s = open_v4l2_source(v4l2(""), c.request);
+    ASSERT_TRUE(s.ok()) << s.error().message;
+    const SourceInfo info = (*s)->info();
+    EXPECT_TRUE(contains(info.description, webcam)) << info.description;
+    EXPECT_TRUE(contains(info.description, c.mode)) << info.description;
+    for (int i = 0; i < 3; ++i) {  // decoded frames of that size
+      auto f = (*s)->read(kFrameTimeout);
+      ASSERT_TRUE(f.ok()) << c.mode << ", frame " << i << ": " << f.error().message;
+      EXPECT_EQ(f->width(), info.width);
+      EXPECT_EQ(f->height(), info.height);
     }
   }
 }
