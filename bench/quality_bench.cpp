@@ -171,7 +171,7 @@ std::string experiment(Settings& st) {
       st.background_override = *b;
     } else if (key == "mouth") {
       auto m = render::parse_mouth_mode(value);
-      if (!m) return "GUISE_QUALITY_SETTINGS: mouth=" + value + ": use user or synthetic";
+      if (!m) return "GUISE_QUALITY_SETTINGS: mouth=" + value + ": " + m.error().message;
       st.mouth = *m;
     } else if (!number) {
       return "GUISE_QUALITY_SETTINGS: '" + item + "': expected KEY=NUMBER";

@@ -56,7 +56,7 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
 
   pipeline::Settings settings;
   settings.output = {c.output.width, c.output.height, c.output.fps, c.output.format};
-  settings.framing = render::parse_framing(c.render.framing).value_or(render::Framing::kPortrait);
+  settings.framing = c.render.framing;
   auto background = render::parse_background(c.render.background);
   if (!background) {
     return make_error(background.error().code,
@@ -68,8 +68,8 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   settings.avatar = c.avatar.name;
   settings.avatar_dir = c.avatar.directory.empty() ? avatar::default_avatar_dir()
                                                    : std::filesystem::path(c.avatar.directory);
-  settings.backend = render::parse_backend(c.render.backend).value_or(render::Backend::kAuto);
-  settings.mouth = render::parse_mouth_mode(c.render.mouth).value_or(render::MouthMode::kUser);
+  settings.backend = c.render.backend;
+  settings.mouth = c.render.mouth;
   settings.alpha = static_cast<float>(c.transfer.alpha);
   settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
   settings.smoothing_hz = static_cast<float>(c.tracking.smoothing);
@@ -285,7 +285,7 @@ void Engine::process_loop() {
     if (settings_dirty_.exchange(false)) {
       const std::shared_ptr<const config::Config> live = live_config();
       const config::Config& c = *live;
-      (void)pipeline_->set_mouth(c.render.mouth);
+      pipeline_->set_mouth(c.render.mouth);
       std::optional<render::Background> background;
       {
         std::lock_guard lock(pending_mutex_);
@@ -620,7 +620,7 @@ struct LiveKey {
 const LiveKey kLiveKeys[] = {
     {"alpha", [](const config::Config& c) { return fmt::format("{}", c.transfer.alpha); }},
     {"log_level", [](const config::Config& c) { return c.daemon.log_level; }},
-    {"mouth", [](const config::Config& c) { return c.render.mouth; }},
+    {"mouth", [](const config::Config& c) { return std::string(to_string(c.render.mouth)); }},
     {"background", [](const config::Config& c) { return c.render.background; }},
     {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); }},
     {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); }},

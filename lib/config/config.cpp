@@ -302,6 +302,33 @@ Field sinks_field() {
   return f;
 }
 
+// An enum key whose values and names are \p table (core/render_modes.hpp).
+template <typename Ref, typename E, std::size_t N>
+Field mode_field(std::string_view table, std::string_view key, Ref ref, const ModeName<E> (&names)[N]) {
+  std::vector<std::string_view> choices;
+  for (const auto& m : names) choices.push_back(m.name);
+  const std::string def(mode_name(names, ref(defaults())));
+  const auto check = one_of(key, choices, def);
+  Field f{table, key, {}, {}, Kind::kString, choices};
+  f.check = [=](const Config& c) -> Issue {
+    const std::string_view name = mode_name(names, ref(c));
+    return name.empty() ? Issue("holds no valid value (" + std::to_string(static_cast<int>(ref(c))) +
+                                "); use " + join(choices, ", "))
+                        : std::nullopt;
+  };
+  f.assign = [=](const toml::node& n, Config& c) -> Issue {
+    if (!n.is_string()) {
+      return "expected a string, got " + describe(n) + "; put the value in double quotes, e.g. " +
+             std::string(key) + " = " + toml_string(def);
+    }
+    const std::string v = *n.value<std::string>();
+    if (auto issue = check(v)) return issue;
+    ref(c) = *find_mode(names, v);  // checked above
+    return std::nullopt;
+  };
+  return f;
+}
+
 Field output_format_field() {
   const std::vector<std::string_view> choices = format_names(kOutputFormats, false);
   const auto check = one_of("format", choices, "yuyv");
@@ -426,11 +453,9 @@ const std::vector<Field>& schema() {
     f.push_back(string_field("avatar", "directory", member(&C::avatar, &C::Avatar::directory),
                              check_avatar_directory));
 
-    f.push_back(enum_field("render", "backend", render(&C::Render::backend),
-                           {"auto", "gles", "cpu"}));
-    f.push_back(enum_field("render", "framing", render(&C::Render::framing),
-                           {"portrait", "letterbox", "keep"}));
-    f.push_back(enum_field("render", "mouth", render(&C::Render::mouth), {"user", "synthetic"}));
+    f.push_back(mode_field("render", "backend", render(&C::Render::backend), kRenderBackends));
+    f.push_back(mode_field("render", "framing", render(&C::Render::framing), kFramings));
+    f.push_back(mode_field("render", "mouth", render(&C::Render::mouth), kMouthModes));
     f.push_back(string_field("render", "background", render(&C::Render::background),
                              check_background));
     f.push_back(number_field("render", "texture_weight", render(&C::Render::texture_weight),

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/pixel_format.hpp"
+#include "core/render_modes.hpp"
 #include "core/result.hpp"
 
 namespace guise::config {
@@ -48,9 +49,9 @@ struct Config {
   } avatar;
 
   struct Render {
-    std::string backend = "auto";     ///< [render] backend: auto | gles | cpu
-    std::string framing = "portrait"; ///< [render] framing: portrait | letterbox | keep
-    std::string mouth = "user";       ///< [render] mouth: user | synthetic
+    RenderBackend backend = RenderBackend::kAuto;  ///< [render] backend: auto | gles | cpu
+    Framing framing = Framing::kPortrait;          ///< [render] framing: portrait | letterbox | keep
+    MouthMode mouth = MouthMode::kUser;            ///< [render] mouth: user | synthetic
     std::string background = "auto"; ///< [render] background: auto | keep | blur | #rrggbb | image path
     double texture_weight = 1.0;      ///< [render] texture_weight: 0 switches the texture basis off
 

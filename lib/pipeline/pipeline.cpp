@@ -202,12 +202,9 @@ void Pipeline::recalibrate() {
   gaze_samples_ = {0, 0};
 }
 
-Result<void> Pipeline::set_mouth(std::string_view mode) {
-  auto m = render::parse_mouth_mode(mode);
-  if (!m) return make_error(Errc::kInvalidArgument, fmt::format("mouth '{}': use user or synthetic", mode));
+void Pipeline::set_mouth(render::MouthMode mode) {
   // The renderer reads its options at creation; keep the setting for the next avatar too.
-  settings_.mouth = *m;
-  return {};
+  settings_.mouth = mode;
 }
 
 void Pipeline::set_background(const render::Background& background) {

@@ -138,7 +138,7 @@ class Pipeline {
   /// \brief The sequence number the next rendered frame will carry.
   std::uint64_t next_sequence() const { return sequence_; }
   /// \brief Live settings (the daemon's `set`): mouth mode, alpha, pose damping.
-  Result<void> set_mouth(std::string_view mode);
+  void set_mouth(render::MouthMode mode);
   /// \brief Re-solves the transfer with new eq. 9 alpha and pose damping (a few ms).
   Result<void> set_transfer(float alpha, float pose_damping);
   /// \brief Changes what shows behind the head from the next frame on.

@@ -119,13 +119,6 @@ void convert_part(const cv::Mat& bgr, cv::Rect r, std::uint8_t* out, cv::Mat& sc
 
 }  // namespace
 
-std::optional<Backend> parse_backend(std::string_view name) {
-  if (name == "auto") return Backend::kAuto;
-  if (name == "gles") return Backend::kGles;
-  if (name == "cpu") return Backend::kCpu;
-  return std::nullopt;
-}
-
 Result<cv::Mat> to_bgr8(const cv::Mat& image, const cv::Scalar& background, std::string_view what) {
   if (image.empty()) {
     return make_error(Errc::kInvalidArgument, fmt::format("avatar '{}' has an empty image", what));

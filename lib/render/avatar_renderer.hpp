@@ -12,6 +12,7 @@
 
 #include "avatar/avatar.hpp"
 #include "core/frame.hpp"
+#include "core/render_modes.hpp"
 #include "core/result.hpp"
 #include "render/background.hpp"
 #include "render/cpu_warper.hpp"
@@ -26,12 +27,8 @@ namespace guise::render {
 class GlesWarper;
 
 /// \brief Which warp implementation renders (config `render.backend`).
-enum class Backend {
-  kAuto,  ///< GLES when an EGL display on a GPU exists (not llvmpipe/softpipe), else CPU
-  kGles,  ///< GLES on any EGL display, llvmpipe included; an error if there is none
-  kCpu,   ///< cv::remap on the calling thread
-};
-std::optional<Backend> parse_backend(std::string_view name);
+using Backend = guise::RenderBackend;  // core/render_modes.hpp: the enum and its names
+using guise::parse_backend;
 
 /// \brief Where AvatarRenderer::convert_yuyv() converts BGR to YUYV with the GLES backend.
 enum class YuyvConversion {

@@ -12,13 +12,6 @@ constexpr double kPortraitFaceCentreY = 0.45;       // of the output height
 constexpr double kMaxEnlargement = 3.0;
 }  // namespace
 
-std::optional<Framing> parse_framing(std::string_view name) {
-  if (name == "portrait") return Framing::kPortrait;
-  if (name == "letterbox") return Framing::kLetterbox;
-  if (name == "keep") return Framing::kKeep;
-  return std::nullopt;
-}
-
 cv::Mat framing_transform(const avatar::Avatar& avatar, cv::Size output, Framing framing) {
   const double iw = avatar.image.cols, ih = avatar.image.rows;
   const double ow = output.width, oh = output.height;

@@ -6,17 +6,12 @@
 #include <opencv2/core.hpp>
 
 #include "avatar/avatar.hpp"
+#include "core/render_modes.hpp"
 
 namespace guise::render {
 
-/// \brief How the avatar image is placed in the output frame.
-enum class Framing {
-  kPortrait,   ///< crop and scale so the face sits like a user's in a call (~1/3 of the height)
-  kLetterbox,  ///< the whole image, scaled to fit, bars in the background colour
-  kKeep,       ///< the whole image stretched to the output, nothing moved
-};
-
-std::optional<Framing> parse_framing(std::string_view name);
+using guise::Framing;  // core/render_modes.hpp: the enum and its names
+using guise::parse_framing;
 
 /// \brief The 2x3 affine map (CV_64F) from avatar image pixels to output pixels.
 ///

@@ -79,12 +79,6 @@ double luma(const cv::Scalar& bgr) { return 0.114 * bgr[0] + 0.587 * bgr[1] + 0.
 
 }  // namespace
 
-std::optional<MouthMode> parse_mouth_mode(std::string_view name) {
-  if (name == "user") return MouthMode::kUser;
-  if (name == "synthetic") return MouthMode::kSynthetic;
-  return std::nullopt;
-}
-
 void MouthScratch::reserve(cv::Size size) {
   if (ids.cols >= size.width && ids.rows >= size.height) return;
   const cv::Size s(std::max(size.width, ids.cols), std::max(size.height, ids.rows));

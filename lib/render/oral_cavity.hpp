@@ -6,16 +6,14 @@
 
 #include "avatar/avatar.hpp"
 #include "core/frame.hpp"
+#include "core/render_modes.hpp"
 #include "core/result.hpp"
 
 namespace guise::render {
 
 /// \brief What fills the avatar's open mouth (config `render.mouth`).
-enum class MouthMode {
-  kUser,       ///< the user's oral cavity, warped in, while tracking is confident (§VI-C)
-  kSynthetic,  ///< a dark interior drawn from the avatar's own colours; no camera pixel
-};
-std::optional<MouthMode> parse_mouth_mode(std::string_view name);
+using guise::MouthMode;  // core/render_modes.hpp: the enum and its names
+using guise::parse_mouth_mode;
 
 /// \brief When the user's oral cavity may be shown.
 struct OralCavityOptions {

@@ -196,7 +196,7 @@ socket = "/run/user/1000/g.sock"
   EXPECT_EQ(r->output.height, 360);
   EXPECT_EQ(r->output.fps, 15);
   EXPECT_EQ(r->output.format, PixelFormat::kI420);
-  EXPECT_EQ(r->render.backend, "cpu");
+  EXPECT_EQ(r->render.backend, RenderBackend::kCpu);
   EXPECT_EQ(r->render.background, "#00b140");
   EXPECT_DOUBLE_EQ(r->render.texture_weight, 0.0);  // an integer where a number goes is fine
   EXPECT_DOUBLE_EQ(r->tracking.smoothing, 0.5);
@@ -205,7 +205,7 @@ socket = "/run/user/1000/g.sock"
   EXPECT_EQ(r->daemon.socket, "/run/user/1000/g.sock");
   // Untouched keys keep their defaults.
   EXPECT_EQ(r->avatar.name, "mask");
-  EXPECT_EQ(r->render.framing, "portrait");
+  EXPECT_EQ(r->render.framing, Framing::kPortrait);
 }
 
 TEST(Config, DottedKeysAndInlineTablesWork) {
@@ -418,7 +418,7 @@ TEST(Validate, ReportsOverriddenValuesByKey) {
   c.camera.fps = 500;
   c.output.height = 721;
   c.output.format = PixelFormat::kNv12;
-  c.render.backend = "vulkan";
+  c.render.backend = static_cast<RenderBackend>(7);  // a value with no name
   auto r = validate(c);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, Errc::kInvalidArgument);
@@ -426,7 +426,7 @@ TEST(Validate, ReportsOverriddenValuesByKey) {
   EXPECT_THAT(msg, HasSubstr("camera.fps: 500 is out of range: expected a number from 1 to 120"));
   EXPECT_THAT(msg, HasSubstr("output.height: 721 is odd"));
   EXPECT_THAT(msg, HasSubstr("output.format: \"nv12\" is not one of yuyv, i420"));
-  EXPECT_THAT(msg, HasSubstr("render.backend: \"vulkan\" is not one of auto, gles, cpu"));
+  EXPECT_THAT(msg, HasSubstr("render.backend: holds no valid value (7); use auto, gles, cpu"));
 }
 
 // --- set_value(): live settings -----------------------------------------------------

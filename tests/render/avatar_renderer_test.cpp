@@ -49,13 +49,21 @@ TEST(AvatarRenderer, MapsAvatarShapesIntoTheOutputFrame) {
 }
 
 TEST(AvatarRenderer, ParsesBackendAndMouthNames) {
-  EXPECT_EQ(parse_backend("auto"), Backend::kAuto);
-  EXPECT_EQ(parse_backend("gles"), Backend::kGles);
-  EXPECT_EQ(parse_backend("cpu"), Backend::kCpu);
-  EXPECT_FALSE(parse_backend("vulkan").has_value());
-  EXPECT_EQ(parse_mouth_mode("user"), MouthMode::kUser);
-  EXPECT_EQ(parse_mouth_mode("synthetic"), MouthMode::kSynthetic);
-  EXPECT_FALSE(parse_mouth_mode("none").has_value());
+  for (const auto& [value, name] : kRenderBackends) {
+    ASSERT_TRUE(parse_backend(name).ok()) << name;
+    EXPECT_EQ(*parse_backend(name), value);
+    EXPECT_EQ(to_string(value), name);
+  }
+  EXPECT_EQ(*parse_backend("gles"), Backend::kGles);
+  EXPECT_EQ(*parse_mouth_mode("synthetic"), MouthMode::kSynthetic);
+  // An unknown name says what was wrong and lists the choices.
+  const auto vulkan = parse_backend("vulkan");
+  ASSERT_FALSE(vulkan.ok());
+  EXPECT_EQ(vulkan.error().code, Errc::kInvalidArgument);
+  EXPECT_EQ(vulkan.error().message, "'vulkan' is not a render backend: use auto, gles or cpu");
+  const auto none = parse_mouth_mode("none");
+  ASSERT_FALSE(none.ok());
+  EXPECT_EQ(none.error().message, "'none' is not a mouth mode: use user or synthetic");
 }
 
 TEST(AvatarRenderer, AutoBackendPicksCpuOnSoftwareGl) {

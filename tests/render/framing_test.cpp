@@ -49,7 +49,10 @@ TEST(Framing, LetterboxFitsAndKeepStretches) {
   const cv::Mat keep = framing_transform(a, {1280, 720}, Framing::kKeep);
   EXPECT_NEAR(map(keep, 400, 400).x, 1280, kPixelTolerance);
   EXPECT_NEAR(map(keep, 400, 400).y, 720, kPixelTolerance);
-  EXPECT_FALSE(parse_framing("zoom").has_value());
+  EXPECT_EQ(*parse_framing("letterbox"), Framing::kLetterbox);
+  ASSERT_FALSE(parse_framing("zoom").ok());
+  EXPECT_EQ(parse_framing("zoom").error().message,
+            "'zoom' is not a framing: use portrait, letterbox or keep");
 }
 
 }  // namespace

@@ -51,8 +51,8 @@ int run_replay(const ReplayArgs& a) {
   }
   auto framing = render::parse_framing(a.framing);
   if (!framing) {
-    return report(make_error(Errc::kInvalidArgument,
-                             fmt::format("--framing {}: use portrait, letterbox or keep", a.framing)));
+    return report(make_error(framing.error().code,
+                             fmt::format("--framing {}: {}", a.framing, framing.error().message)));
   }
   // The config's rule for the key first: a device or a fifo is not an image file.
   {
