@@ -19,8 +19,9 @@
 //                                   frame, flushed each frame), PREFIX.small (the Y plane
 //                                   squeezed to 64x48) and PREFIX.crop (its centre 4:3
 //                                   crop at 64x48); prints the format
-//   vmtool ncc W H TEST REF         per TEST frame the best normalised cross-correlation
-//                                   with any REF frame: frames, max, mean
+//   vmtool ncc W H TEST REF [STEP]  per TEST frame the best normalised cross-correlation
+//                                   with any REF frame: frames, max, mean; with STEP, every
+//                                   STEP-th TEST frame only (long recordings under TCG)
 //   vmtool motion W H TEST          mean absolute difference of consecutive frames:
 //                                   frames, distinct, max_mad, mean_mad
 // Frames for ncc/motion are raw 8-bit grey (ffmpeg -pix_fmt gray -f rawvideo).
@@ -358,7 +359,7 @@ int motion(const std::vector<Frame>& test) {
 int usage() {
   std::fprintf(stderr, "usage: vmtool caps DEV [WAIT_S] | camera [--retry S] [--ready FILE] DEV "
                "yuyv|mjpeg W H FPS FILE... |"
-               " grab DEV N PREFIX | ncc W H TEST REF | motion W H TEST\n");
+               " grab DEV N PREFIX | ncc W H TEST REF [STEP] | motion W H TEST\n");
   return 2;
 }
 
@@ -382,9 +383,15 @@ int main(int argc, char** argv) {
                   std::atof(argv[a + 4]), argv + a + 5, argc - a - 5, retry_s, ready);
   }
   if (cmd == "grab" && argc == 5) return grab(argv[2], std::atol(argv[3]), argv[4]);
-  if ((cmd == "ncc" && argc == 6) || (cmd == "motion" && argc == 5)) {
+  if ((cmd == "ncc" && (argc == 6 || argc == 7)) || (cmd == "motion" && argc == 5)) {
     const size_t size = std::strtoul(argv[2], nullptr, 10) * std::strtoul(argv[3], nullptr, 10);
-    const auto test = read_frames(argv[4], size);
+    auto test = read_frames(argv[4], size);
+    if (cmd == "ncc" && argc == 7) {
+      const size_t step = std::max(1ul, std::strtoul(argv[6], nullptr, 10));
+      std::vector<Frame> kept;
+      for (size_t i = 0; i < test.size(); i += step) kept.push_back(std::move(test[i]));
+      test = std::move(kept);
+    }
     return cmd == "ncc" ? ncc(test, read_frames(argv[5], size)) : motion(test);
   }
   return usage();
