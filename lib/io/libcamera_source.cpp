@@ -201,8 +201,13 @@ Result<void> LibcameraSource::start() {
       return fail(Errc::kUnsupported, fmt::format("cannot stream {}x{} {}", request_.width,
                                                   request_.height, chosen->toString()));
     case lc::CameraConfiguration::Adjusted:
-      spdlog::warn("libcamera camera '{}': asked {}x{} {}, got {}", id_, request_.width,
-                   request_.height, chosen->toString(), sc.toString());
+      // Adjusted also covers what guise leaves to the camera (stride, buffer count):
+      // worth a warning only when the size or the format moved.
+      if (sc.size.width != static_cast<unsigned>(request_.width) ||
+          sc.size.height != static_cast<unsigned>(request_.height) || sc.pixelFormat != *chosen) {
+        spdlog::warn("libcamera camera '{}': asked {}x{} {}, got {}", id_, request_.width,
+                     request_.height, chosen->toString(), sc.toString());
+      }
       break;
     case lc::CameraConfiguration::Valid: break;
   }
