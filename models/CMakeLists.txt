@@ -7,7 +7,7 @@
 add_library(guise_training STATIC training_data.cpp failure_training.cpp)
 target_include_directories(guise_training PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(guise_training PUBLIC guise_track
-                      PRIVATE dlib::dlib opencv_videoio opencv_imgcodecs)
+                      PRIVATE guise_avatar dlib::dlib opencv_videoio opencv_imgcodecs)
 
 add_executable(build_shape_model build_shape_model.cpp)
 target_link_libraries(build_shape_model PRIVATE guise_training)

@@ -22,6 +22,7 @@ constexpr int kNegativePerAugmentation = 3;
 constexpr int kOcclusionsPerImage = 2;
 constexpr double kSvmC = 10.0;
 constexpr float kHeldOutPositiveAccept = 0.98f;
+constexpr float kDimFraction = 0.35f;     // of the augmented copies: dark and noisy
 
 // Deterministic uniform in [0,1) from a 32-bit engine, independent of the standard
 // library's distribution implementations.
@@ -42,17 +43,24 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
   using Sample = dlib::matrix<double, 0, 1>;
   std::vector<Sample> train;
   std::vector<double> labels;
-  std::vector<std::pair<FailureFeature, bool>> held;
+  struct Held {
+    FailureFeature f;
+    bool positive;
+    HeldOutKind kind;
+  };
+  std::vector<Held> held;
   FailureTrainingReport rep;
   Rng rng{seed ? seed : 1u};
   cv::theRNG().state = seed;
   cv::Mat scratch, flipped;
   FailureFeature f;
 
+  HeldOutKind kind = HeldOutKind::kReal;  // of what add() is given now
   auto add = [&](const cv::Mat& g, const Shape2D& s, bool positive, bool is_held) {
     if (!failure_features(g, s, reference, f, scratch)) return;
     if (is_held) {
-      held.emplace_back(f, positive);
+      held.push_back({f, positive, kind});
+      if (positive) ++rep.held_pos_of[static_cast<int>(kind)];
       (positive ? rep.held_pos : rep.held_neg)++;
       return;
     }
@@ -84,10 +92,12 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
     }
   };
 
-  cv::Mat aug, noise;
+  cv::Mat aug, noise, lut(1, 256, CV_8UC1);
   for (const auto& img : images) {
     ++rep.images;
+    const HeldOutKind own = img.drawn ? HeldOutKind::kDrawn : HeldOutKind::kReal;
     for (int mirror = 0; mirror < 2; ++mirror) {
+      kind = own;
       const cv::Mat* g = &img.gray;
       if (mirror) {
         cv::flip(img.gray, flipped, 1);
@@ -124,13 +134,24 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
         const float sc = rng.range(0.6f, 1.2f);
         const cv::Mat m = cv::getRotationMatrix2D(cv::Point2f(c.x(), c.y()), rot, sc);
         cv::warpAffine(*g, aug, m, g->size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-        const float gain = rng.range(0.6f, 1.3f), offset = rng.range(-30.f, 30.f);
-        aug.convertTo(aug, CV_8UC1, gain, offset + 128.f * (1.f - gain));
+        // Lighting: a tone curve (gamma) and a gain; some copies as in a dim room (dark,
+        // crushed shadows, the sensor's noise large against what is left of the face).
+        const bool dim = rng.uniform() < kDimFraction;
+        const float gamma = dim ? rng.range(1.4f, 2.4f) : rng.range(0.7f, 1.4f);
+        const float gain = dim ? rng.range(0.25f, 0.55f) : rng.range(0.6f, 1.3f);
+        const float offset = dim ? rng.range(0.f, 10.f) : rng.range(-30.f, 30.f) + 128.f * (1.f - gain);
+        for (int v = 0; v < 256; ++v) {
+          const float curved = 255.f * std::pow(static_cast<float>(v) / 255.f, gamma);
+          lut.at<std::uint8_t>(v) = cv::saturate_cast<std::uint8_t>(gain * curved + offset);
+        }
+        cv::LUT(aug, lut, aug);
         const float blur = rng.range(0.f, 1.5f);
         if (blur > 0.5f) cv::GaussianBlur(aug, aug, cv::Size(0, 0), blur);
         noise.create(aug.size(), CV_16SC1);
-        cv::randn(noise, 0, rng.range(0.f, 6.f));  // OpenCV's RNG: seeded below, deterministic
+        // OpenCV's RNG: seeded below, deterministic
+        cv::randn(noise, 0, dim ? rng.range(2.f, 8.f) : rng.range(0.f, 6.f));
         cv::add(aug, noise, aug, cv::noArray(), CV_8UC1);
+        kind = img.drawn ? HeldOutKind::kDrawn : dim ? HeldOutKind::kLowLight : HeldOutKind::kReal;
         Shape2D moved;
         for (int i = 0; i < kNumPoints; ++i) {
           moved(i, 0) = static_cast<float>(m.at<double>(0, 0) * truth(i, 0) + m.at<double>(0, 1) * truth(i, 1) + m.at<double>(0, 2));
@@ -159,27 +180,38 @@ FailureModel train_failure_detector(const std::vector<FailureTrainingImage>& ima
   m.bias = static_cast<float>(-df.b);
 
   // Threshold on the held-out images: the highest that accepts kHeldOutPositiveAccept of
-  // their aligned fits (losing a face costs a re-detection; a missed failure costs a
-  // wrong avatar pose for a frame until the next check).
-  std::vector<float> pos_scores;
-  for (const auto& [hf, pos] : held) {
-    if (pos) pos_scores.push_back(m.decision(hf));
-  }
-  std::sort(pos_scores.begin(), pos_scores.end());
-  if (!pos_scores.empty()) {
+  // their aligned fits of each kind (losing a face costs a re-detection; a missed failure
+  // costs a wrong avatar pose for a frame until the next check). Per kind: pooled, the 30
+  // held-out frames of the training video's person would set it for everyone.
+  m.w = (m.w * 1e6f).array().round() / 1e6f;
+  m.bias = std::round(m.bias * 1e6f) / 1e6f;
+  bool have_threshold = false;
+  for (int kd = 0; kd < kHeldOutKinds; ++kd) {
+    std::vector<float> pos_scores;
+    for (const Held& h : held) {
+      if (h.positive && static_cast<int>(h.kind) == kd) pos_scores.push_back(m.decision(h.f));
+    }
+    if (pos_scores.empty()) continue;
+    std::sort(pos_scores.begin(), pos_scores.end());
     const auto k = static_cast<std::size_t>(
         std::floor((1.f - kHeldOutPositiveAccept) * static_cast<float>(pos_scores.size())));
     const float t = pos_scores[std::min(k, pos_scores.size() - 1)];
-    m.threshold = k > 0 ? 0.5f * (t + pos_scores[k - 1]) : t - 1e-3f;
+    const float tk = k > 0 ? 0.5f * (t + pos_scores[k - 1]) : t - 1e-3f;
+    m.threshold = have_threshold ? std::min(m.threshold, tk) : tk;
+    have_threshold = true;
   }
   m.threshold = std::round(m.threshold * 1e6f) / 1e6f;
-  m.w = (m.w * 1e6f).array().round() / 1e6f;
-  m.bias = std::round(m.bias * 1e6f) / 1e6f;
   int tp = 0, tn = 0;
-  for (const auto& [hf, pos] : held) {
-    const bool acc = m.decision(hf) >= m.threshold;
-    tp += pos && acc;
-    tn += !pos && !acc;
+  int tp_of[kHeldOutKinds] = {};
+  for (const Held& h : held) {
+    const bool acc = m.decision(h.f) >= m.threshold;
+    tp += h.positive && acc;
+    tn += !h.positive && !acc;
+    if (h.positive && acc) ++tp_of[static_cast<int>(h.kind)];
+  }
+  for (int kd = 0; kd < kHeldOutKinds; ++kd) {
+    rep.held_accept_of[kd] =
+        rep.held_pos_of[kd] ? static_cast<float>(tp_of[kd]) / rep.held_pos_of[kd] : 0.f;
   }
   rep.held_pos_accept = rep.held_pos ? static_cast<float>(tp) / rep.held_pos : 0.f;
   rep.held_neg_reject = rep.held_neg ? static_cast<float>(tn) / rep.held_neg : 0.f;

@@ -51,5 +51,9 @@ int main(int argc, char** argv) {
               out.c_str(), rep.images, rep.images_without_face, rep.train_pos, rep.train_neg,
               rep.held_pos, rep.held_neg, model.threshold, 100.f * rep.held_pos_accept,
               100.f * rep.held_neg_reject);
+  std::printf("held-out positives accepted: real %.1f%% of %d, low light %.1f%% of %d, "
+              "drawn %.1f%% of %d\n",
+              100.f * rep.held_accept_of[0], rep.held_pos_of[0], 100.f * rep.held_accept_of[1],
+              rep.held_pos_of[1], 100.f * rep.held_accept_of[2], rep.held_pos_of[2]);
   return 0;
 }

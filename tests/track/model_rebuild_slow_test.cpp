@@ -1,6 +1,6 @@
 // The committed tracking models built again from the registry data by the tools' own
 // code (models/), compared byte for byte: the shape model (seconds) and the failure
-// detector's SVM (about a minute). Label slow: `scripts/test --quick` leaves these out.
+// detector's SVM (about a minute), whose held-out figures are checked too. Label slow: `scripts/test --quick` leaves these out.
 #include <cstdio>
 
 #include <gtest/gtest.h>
@@ -43,6 +43,19 @@ TEST(FailureDetector, CommittedFileIsWhatTheToolBuilds) {
               "%.1f%% of held-out positives, rejects %.1f%% of held-out negatives\n",
               rep.train_pos, rep.train_neg, rep.held_pos, rep.held_neg, 100 * rep.held_pos_accept,
               100 * rep.held_neg_reject);
+  const auto held = [&](HeldOutKind k) { return rep.held_accept_of[static_cast<int>(k)]; };
+  const auto count = [&](HeldOutKind k) { return rep.held_pos_of[static_cast<int>(k)]; };
+  std::printf("held-out positives accepted: real %.1f%% of %d, low light %.1f%% of %d, drawn "
+              "%.1f%% of %d\n",
+              100 * held(HeldOutKind::kReal), count(HeldOutKind::kReal),
+              100 * held(HeldOutKind::kLowLight), count(HeldOutKind::kLowLight),
+              100 * held(HeldOutKind::kDrawn), count(HeldOutKind::kDrawn));
+  // The calibration docs/models.md reports: real faces as before, drawn ones too, and the
+  // misfits still mostly caught.
+  EXPECT_GE(held(HeldOutKind::kReal), 0.98f);
+  EXPECT_GE(held(HeldOutKind::kLowLight), 0.95f);
+  EXPECT_GE(held(HeldOutKind::kDrawn), 0.95f);
+  EXPECT_GE(rep.held_neg_reject, 0.75f);
   EXPECT_EQ(serialize_failure_model(m), guise::test::committed_model("failure_svm.txt"))
       << "models/failure_svm.txt is stale: rebuild it with build/models/train_failure_detector "
          "--shape-model models/shape_model.txt --out models/failure_svm.txt";
