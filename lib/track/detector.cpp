@@ -1,6 +1,7 @@
 #include "track/detector.hpp"
 
 #include <algorithm>
+#include <cstdint>
 
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <opencv2/imgproc.hpp>
@@ -11,8 +12,29 @@ namespace guise::track {
 
 struct Detector::Impl {
   dlib::frontal_face_detector hog = dlib::get_frontal_face_detector();
-  cv::Mat resized;  // reused between calls
+  cv::Mat resized, equalized;  // reused between calls
 };
+
+namespace {
+// A copy whose 99th-percentile grey level is under this is dim (docs/tracking.md).
+constexpr int kDimBelow = 160;
+
+// The grey level under which 99% of \p g's pixels lie (a histogram of a subsample).
+int percentile99(const cv::Mat& g) {
+  int hist[256] = {};
+  int n = 0;
+  for (int y = 0; y < g.rows; y += 2) {
+    const std::uint8_t* row = g.ptr<std::uint8_t>(y);
+    for (int x = 0; x < g.cols; x += 2, ++n) ++hist[row[x]];
+  }
+  int above = 0;
+  for (int v = 255; v > 0; --v) {
+    above += hist[v];
+    if (above * 100 > n) return v;
+  }
+  return 0;
+}
+}  // namespace
 
 Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()), options_(options) {}
 Detector::~Detector() = default;
@@ -41,8 +63,13 @@ std::vector<cv::Rect> Detector::detect_at(const cv::Mat& gray, double k) {
     img = &impl_->resized;
   }
   if (img->cols < options_.hog_window_px || img->rows < options_.hog_window_px) return out;
-  const detail::GrayView view(*img);
-  const std::vector<dlib::rectangle> dets = impl_->hog(view, options_.threshold);
+  std::vector<dlib::rectangle> dets = impl_->hog(detail::GrayView(*img), options_.threshold);
+  if (dets.empty() && percentile99(*img) < kDimBelow) {
+    // HOG's gradients of a dim frame are few grey levels against the sensor's noise;
+    // stretched, the face's edges reach the strengths the detector was trained on.
+    cv::equalizeHist(*img, impl_->equalized);
+    dets = impl_->hog(detail::GrayView(impl_->equalized), options_.threshold);
+  }
   out.reserve(dets.size());
   for (const auto& d : dets) {
     const int x = static_cast<int>(std::lround(d.left() / k));

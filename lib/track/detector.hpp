@@ -26,6 +26,11 @@ struct DetectorOptions {
 
 /// \brief dlib's frontal HOG face detector on a resized gray copy.
 ///
+/// A dim copy (99% of its pixels under grey level 160) in which nothing was found is
+/// histogram-equalised and searched again: dlib's HOG misses most faces whose grey
+/// levels span only the lower part of the range (docs/tracking.md, "Faces unlike the
+/// training set").
+///
 /// Slow compared with tracking (about 7 ms at 640x480): the daemon runs it on a worker
 /// thread. One instance is not thread-safe; use one per thread.
 class Detector {
