@@ -308,15 +308,13 @@ void Engine::process_loop() {
     // (the tracker picks it among them); while tracking, a switch check (a clearly larger
     // face seen on consecutive checks takes over; none seen counts too).
     if (auto found = detect_results_.take(std::chrono::milliseconds(0))) {
-      if (!found->boxes.empty() || !pipeline_->needs_detection()) {
-        const std::int64_t switches = pipeline_->face_switches();
-        pipeline_->acquire(std::span<const cv::Rect>(found->boxes), detect_image_, found->t);
-        if (pipeline_->face_switches() != switches) {
-          counters_.face_switches.fetch_add(1);
-          spdlog::info("tracking: a clearly larger face took over (tracking.switch_area_ratio "
-                       "{}); the avatar eases over to it",
-                       options_.config.tracking.switch_area_ratio);
-        }
+      const std::int64_t switches = pipeline_->face_switches();
+      pipeline_->acquire(std::span<const cv::Rect>(found->boxes), detect_image_, found->t);
+      if (pipeline_->face_switches() != switches) {
+        counters_.face_switches.fetch_add(1);
+        spdlog::info("tracking: a clearly larger face took over (tracking.switch_area_ratio "
+                     "{}); the avatar eases over to it",
+                     options_.config.tracking.switch_area_ratio);
       }
       detect_in_flight_.store(false);
     }

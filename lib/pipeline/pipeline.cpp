@@ -259,6 +259,7 @@ void Pipeline::acquire(std::span<const cv::Rect> boxes, const cv::Mat& gray, Tim
     if (auto switched = tracker_.consider_switch(gray, boxes, t)) face_ = *switched;
     return;
   }
+  if (boxes.empty()) return;
   // Not necessarily the first box: a background face is not taken while the user is
   // briefly hidden (track::FaceChoiceOptions).
   face_ = tracker_.acquire_best(gray, boxes, t);

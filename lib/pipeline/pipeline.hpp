@@ -113,7 +113,8 @@ class Pipeline {
   void acquire(const cv::Rect& box, const cv::Mat& gray, TimestampNs t);
   /// \brief The same with every box the detector found: the tracker picks the user's.
   /// While a face is tracked, the boxes are a switch check instead
-  /// (track::Tracker::consider_switch()).
+  /// (track::Tracker::consider_switch(); no box counts as a check that saw none). With no
+  /// face tracked and no box, nothing changes: the frames say the face is lost already.
   void acquire(std::span<const cv::Rect> boxes, const cv::Mat& gray, TimestampNs t);
   /// \brief Whether a switch check is due: the daemon's detection thread should then look
   /// at tracking_image() too (about every 0.5 s while a face is tracked) and hand all

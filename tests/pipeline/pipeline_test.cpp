@@ -100,6 +100,37 @@ TEST(Pipeline, CameraSwitchingResolutionKeepsTheOutputAndFindsTheFaceAgain) {
   EXPECT_EQ(((*p)->face().points - before).norm(), 0.f);
 }
 
+// The daemon's detection thread hands back what it found; finding nothing while no face
+// is tracked changes nothing: the face stays lost for the reason the frames gave.
+TEST(Pipeline, NoBoxWhileLostLeavesTheFaceAsItWas) {
+  Settings s;
+  s.output = {64, 64, 30, PixelFormat::kI420};
+  auto p = Pipeline::create(s);
+  ASSERT_TRUE(p.ok()) << p.error().message;
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  ASSERT_TRUE(src.ok());
+  TimestampNs t = 0;
+  for (int n = 0; n < 5; ++n) {  // inline detection: the face is tracked
+    auto cam = (*src)->read(std::chrono::milliseconds(1000));
+    ASSERT_TRUE(cam.ok());
+    t = cam->timestamp();
+    ASSERT_TRUE((*p)->process(*cam).ok());
+  }
+  ASSERT_TRUE((*p)->face().ok) << (*p)->face().reason;
+  (*p)->set_deferred_detection(true);
+  BufferPool pool(176, 144, CV_8UC3, 1);
+  CameraFrame blank(*pool.acquire(), 5, t + 33'000'000);
+  blank.mutable_pixels(CaptureAccess::key()).setTo(cv::Scalar(90, 90, 90));
+  ASSERT_TRUE((*p)->process(blank).ok());
+  const track::FaceState before = (*p)->face();
+  ASSERT_FALSE(before.ok);
+  ASSERT_NE(before.reason, "no-face") << "the loss must have a reason of its own here";
+  (*p)->acquire(std::span<const cv::Rect>(), (*p)->tracking_image(), (*p)->tracking_time());
+  EXPECT_FALSE((*p)->face().ok);
+  EXPECT_EQ((*p)->face().reason, before.reason);
+  EXPECT_EQ((*p)->face().timestamp_ns, before.timestamp_ns);
+}
+
 TEST(Pipeline, FailedAvatarSwitchKeepsTheCurrentAvatar) {
   Settings s;
   s.output = {64, 64, 30, PixelFormat::kI420};
