@@ -4,9 +4,11 @@
 # tests each one checks:
 #   asan  AddressSanitizer, LeakSanitizer and UBSan: every unit test (ctest label unit) and
 #         every CLI test (label cli), which drive the real guised and guisectl;
-#   tsan  ThreadSanitizer: the threaded code: the IPC server's and the pipeline's unit tests
-#         (deferred detection), and the CLI tests that run the daemon's engine (capture,
-#         processing, detection and output threads, control hand-over, reload, stalls).
+#   tsan  ThreadSanitizer: the threaded code: the IPC server's unit tests (its own threads
+#         and clients), and the CLI tests that run the daemon's engine (capture, processing,
+#         detection and output threads, control hand-over, reload, stalls). The pipeline's
+#         unit tests start no thread (the detection thread is the engine's), so they are
+#         AddressSanitizer's only: under TSan they took 330 s and could find nothing.
 # Only what the run needs is built (no benchmarks, no slow tests, no training tools): the
 # model rebuilds (*.CommittedFileIsWhatTheToolBuilds) are slow tests, the plain build's. Every
 # process writes its reports to BUILD/sanitize/MODE/reports/; the run fails when a test
@@ -31,7 +33,7 @@ case $mode in
     cli_tests=() ;;  # every tests/cli/*_test.sh
   tsan)
     flavour=thread
-    unit_bins=(guise_ipc_test guise_pipeline_test)
+    unit_bins=(guise_ipc_test)
     cli_tests=(daemon_control daemon_outputs daemon_reload daemon_settings daemon_stall
                daemon_socket_activation) ;;
   *) echo "run.sh: unknown mode '$mode': use asan or tsan" >&2; exit 64 ;;
