@@ -26,8 +26,8 @@ cv::Mat dim(const cv::Mat& gray, std::uint64_t seed) {
   return out;
 }
 
-// docs/tracking.md, "Faces unlike the training set": without the equalised second search
-// HOG found the face on 1 of 19 such frames.
+// docs/tracking.md, "Faces unlike the training set": on these 12 frames HOG alone finds
+// the face on 2; with the equalised second search on 11.
 TEST(Detector, FindsTheFaceInDimFrames) {
   const std::vector<cv::Mat> frames = test::carphone_gray();
   ASSERT_EQ(frames.size(), 120u);
