@@ -66,7 +66,7 @@ std::pair<int, int> group_range(PointGroup g) {
     case PointGroup::kNose: return {27, 36};
     case PointGroup::kRightEye: return {36, 42};
     case PointGroup::kLeftEye: return {42, 48};
-    case PointGroup::kMouth: return {48, 68};
+    case PointGroup::kMouth: return {48, kNumPoints};
   }
   return {0, 0};
 }
@@ -118,7 +118,7 @@ Landmarks place_template(const Landmarks& tmpl, cv::Size size, const std::option
     target = {0.5f * (size.width - 1), 0.5f * (size.height - 1)};
   }
   Landmarks out;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const Eigen::RowVector2f p = (tmpl.row(i) - centre) * scale + target;
     const cv::Point2f c = clamp_into({p.x(), p.y()}, size);
     out(i, 0) = c.x;
@@ -222,7 +222,7 @@ cv::Point2f Annotation::point(int i) const { return {avatar_.landmarks(i, 0), av
 int Annotation::hit_test(cv::Point2f screen, const View& view, float radius_px) const {
   int best = -1;
   float best_d2 = radius_px * radius_px;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const cv::Point2f d = view.to_screen(point(i)) - screen;
     const float d2 = d.dot(d);
     if (d2 <= best_d2 && (best < 0 || d2 < best_d2)) {
@@ -334,7 +334,7 @@ void Annotation::move_target(int index, bool group, cv::Point2f delta) {
 }
 
 void Annotation::begin_drag(int index, cv::Point2f grab, bool group) {
-  if (index < 0 || index >= 68) return;
+  if (index < 0 || index >= kNumPoints) return;
   drag_ = Drag{index, group, point(index) - grab, state()};
   last_tag_.clear();
 }
@@ -358,13 +358,13 @@ void Annotation::end_drag() {
 }
 
 void Annotation::nudge(int index, cv::Point2f delta, bool group) {
-  if (index < 0 || index >= 68) return;
+  if (index < 0 || index >= kNumPoints) return;
   record(fmt::format("nudge {} {}", index, group));
   move_target(index, group, delta);
 }
 
 void Annotation::set_point(int index, cv::Point2f p) {
-  if (index < 0 || index >= 68) return;
+  if (index < 0 || index >= kNumPoints) return;
   record("");
   avatar_.landmarks(index, 0) = p.x;
   avatar_.landmarks(index, 1) = p.y;

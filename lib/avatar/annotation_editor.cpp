@@ -281,7 +281,7 @@ bool Editor::on_key(EditorKey key, EditorMods mods) {
       status_ = fmt::format("zoom {:.0f} %", view_.zoom * 100);
       break;
     case EditorKey::kTab:
-      selected_ = selected_ < 0 ? 0 : (selected_ + (mods.shift ? 67 : 1)) % 68;
+      selected_ = selected_ < 0 ? 0 : (selected_ + (mods.shift ? 67 : 1)) % kNumPoints;
       status_ = fmt::format("point {} ({})", selected_, group_name(group_of(selected_)));
       break;
     case EditorKey::kLeft: nudge({-1, 0}); break;
@@ -328,7 +328,7 @@ cv::Mat Editor::render() const {
       if (c.closed) cv::line(out, fixed(at(c.last)), fixed(at(c.first)), col, 1, cv::LINE_AA, kSubpixelBits);
     }
   }
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const cv::Scalar col = kGroupColour[static_cast<int>(group_of(i))];
     const cv::Point c = fixed(at(i));
     if (i == selected_) {

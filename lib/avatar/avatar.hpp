@@ -8,12 +8,14 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "core/landmarks.hpp"
 #include "core/result.hpp"
 
 namespace guise::avatar {
 
-/// \brief 68 landmarks in iBUG order, pixel coordinates of the avatar image.
-using Landmarks = Eigen::Matrix<float, 68, 2>;
+/// \brief 68 landmarks in iBUG order, pixel coordinates of the avatar image: the tracker's
+/// type (core/landmarks.hpp), named for its role here.
+using Landmarks = Shape2D;
 
 /// \brief An eye's pupil: centre (pixels) and iris radius.
 struct Pupil {

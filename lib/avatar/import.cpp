@@ -117,7 +117,7 @@ Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
   a.image = bgr.clone();
   const float inv = static_cast<float>(1.0 / c.scale);
   const float maxx = static_cast<float>(bgr.cols - 1), maxy = static_cast<float>(bgr.rows - 1);
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     // A tight crop may cut the jaw: points past the border are moved onto it.
     a.landmarks(i, 0) = std::clamp(fitted(i, 0) * inv - static_cast<float>(c.pad), 0.f, maxx);
     a.landmarks(i, 1) = std::clamp(fitted(i, 1) * inv - static_cast<float>(c.pad), 0.f, maxy);

@@ -389,7 +389,7 @@ Result<cv::Mat> compute_matte(const cv::Mat& bgr, const Landmarks& landmarks, co
   if (bgr.empty() || bgr.type() != CV_8UC3) {
     return make_error(Errc::kInvalidArgument, "matte: not an 8-bit colour image");
   }
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     if (!std::isfinite(landmarks(i, 0)) || !std::isfinite(landmarks(i, 1))) {
       return make_error(Errc::kInvalidArgument, fmt::format("matte: landmark {} is not finite", i));
     }

@@ -63,11 +63,11 @@ Result<cv::Point2f> point_at(const Ctx& c, const json& v, const std::string& pat
 Result<Landmarks> landmarks_at(const Ctx& c, const json& v, const std::string& path,
                                cv::Size size) {
   if (!v.is_array()) return c.fail(path, "expected an array of 68 [x, y] points");
-  if (v.size() != 68) {
+  if (v.size() != kNumPoints) {
     return c.fail(path, fmt::format("expected 68 points (iBUG order), found {}", v.size()));
   }
   Landmarks l;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     auto p = point_at(c, v[i], fmt::format("{}/{}", path, i), size);
     if (!p) return p.error();
     l(i, 0) = p->x;
@@ -150,14 +150,14 @@ json point_json(float x, float y) { return json::array({x, y}); }
 
 json landmarks_json(const Landmarks& l) {
   json a = json::array();
-  for (int i = 0; i < 68; ++i) a.push_back(point_json(l(i, 0), l(i, 1)));
+  for (int i = 0; i < kNumPoints; ++i) a.push_back(point_json(l(i, 0), l(i, 1)));
   return a;
 }
 
 }  // namespace
 
 Result<void> validate_landmarks(const Landmarks& l, cv::Size size, const std::string& where) {
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     if (!std::isfinite(l(i, 0)) || !std::isfinite(l(i, 1))) {
       return make_error(Errc::kInvalidArgument, fmt::format("{}/{}: not a finite number", where, i));
     }
@@ -167,8 +167,9 @@ Result<void> validate_landmarks(const Landmarks& l, cv::Size size, const std::st
                                     l(i, 0), l(i, 1), size.width, size.height));
     }
   }
-  const Eigen::Matrix<double, 68, 2> d = l.cast<double>().rowwise() - l.cast<double>().colwise().mean();
-  const Eigen::Matrix2d cov = d.transpose() * d / 68.0;
+  const Eigen::Matrix<double, kNumPoints, 2> d =
+      l.cast<double>().rowwise() - l.cast<double>().colwise().mean();
+  const Eigen::Matrix2d cov = d.transpose() * d / kNumPoints;
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
   const double lo = std::sqrt(std::max(es.eigenvalues()(0), 0.0));
   const double hi = std::sqrt(std::max(es.eigenvalues()(1), 0.0));

@@ -209,7 +209,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
         fmt::format("avatar '{}': image {}x{} is outside {}..{} pixels per side", avatar.name,
                     img.cols, img.rows, kMinImageSide, options_.max_image_side));
   }
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const float x = avatar.landmarks(i, 0), y = avatar.landmarks(i, 1);
     if (!std::isfinite(x) || !std::isfinite(y) || x < -kLandmarkSlack * img.cols ||
         y < -kLandmarkSlack * img.rows || x > (1 + kLandmarkSlack) * img.cols ||
@@ -252,7 +252,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
 
   const cv::Matx23d a(m.ptr<double>());
   avatar::Landmarks points;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const double x = avatar.landmarks(i, 0), y = avatar.landmarks(i, 1);
     points(i, 0) = static_cast<float>(a(0, 0) * x + a(0, 1) * y + a(0, 2));
     points(i, 1) = static_cast<float>(a(1, 0) * x + a(1, 1) * y + a(1, 2));
@@ -320,7 +320,7 @@ avatar::Landmarks AvatarRenderer::to_output(const avatar::Landmarks& p) const {
   avatar::Landmarks q = p;
   if (framing_.empty()) return q;
   const cv::Matx23d a(framing_.ptr<double>());
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const double x = p(i, 0), y = p(i, 1);
     q(i, 0) = static_cast<float>(a(0, 0) * x + a(0, 1) * y + a(0, 2));
     q(i, 1) = static_cast<float>(a(1, 0) * x + a(1, 1) * y + a(1, 2));
@@ -347,7 +347,7 @@ Result<void> AvatarRenderer::check_input(const RenderInput& input) const {
   }
   const float w = static_cast<float>(options_.output.width),
               h = static_cast<float>(options_.output.height);
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const float x = input.target(i, 0), y = input.target(i, 1);
     if (x < -kTargetSlack * w || y < -kTargetSlack * h || x > (1 + kTargetSlack) * w ||
         y > (1 + kTargetSlack) * h) {

@@ -36,7 +36,7 @@ constexpr int kBorderStepsX = 8, kBorderStepsY = 5;
 // Rigid points for the head's similarity: upper jaw, nose, eye corners.
 constexpr std::array<int, 15> kRigid = {0, 16, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
 
-bool inner_lip_point(int i) { return i >= 60 && i < 68; }
+bool inner_lip_point(int i) { return i >= 60 && i < kNumPoints; }
 
 }  // namespace
 
@@ -67,7 +67,7 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
   }
   Mesh mesh;
   mesh.frame = frame;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     mesh.vertices.emplace_back(framed(i, 0), framed(i, 1));
     mesh.kinds.push_back(VertexKind::kLandmark);
   }
@@ -108,7 +108,7 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
   mesh.kinds.resize(mesh.vertices.size(), VertexKind::kBorder);
   mesh.mobility.assign(mesh.vertices.size(), 0.f);
   mesh.outline_weights.assign(mesh.vertices.size(), {});
-  for (std::size_t i = 68; i < mesh.vertices.size(); ++i) {
+  for (std::size_t i = kNumPoints; i < mesh.vertices.size(); ++i) {
     if (mesh.kinds[i] == VertexKind::kBorder) continue;
     const cv::Point2f v = mesh.vertices[i];
     const float edge = std::min({v.x, v.y, frame.width - 1 - v.x, frame.height - 1 - v.y});
@@ -165,7 +165,7 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
   for (std::size_t i = 0; i < tri_pos.size(); ++i)
     index[{tri_pos[i].x, tri_pos[i].y}] = static_cast<int>(i);
   std::vector<cv::Point2f> inner;
-  for (int i = 60; i < 68; ++i) inner.push_back(mesh.vertices[i]);
+  for (int i = 60; i < kNumPoints; ++i) inner.push_back(mesh.vertices[i]);
   for (const auto& t : list) {
     std::array<int, 3> tri{};
     bool ok = true;
@@ -217,7 +217,7 @@ void mesh_targets(const Mesh& mesh, const avatar::Landmarks& target,
                   std::vector<cv::Point2f>& out) {
   out.resize(mesh.vertices.size());
   avatar::Landmarks neutral;
-  for (int i = 0; i < 68; ++i) neutral.row(i) << mesh.vertices[i].x, mesh.vertices[i].y;
+  for (int i = 0; i < kNumPoints; ++i) neutral.row(i) << mesh.vertices[i].x, mesh.vertices[i].y;
   const Similarity s = fit_face_similarity(neutral, target);
   auto apply = [&s](cv::Point2f v) {
     return cv::Point2f(s(0, 0) * v.x + s(0, 1) * v.y + s(0, 2),

@@ -75,12 +75,12 @@ void warp_piecewise(const cv::Mat& src, const avatar::Landmarks& src_pts,
 // screen, sorted so the result does not depend on Subdiv2D's internal order.
 std::vector<std::array<int, 3>> triangulate(const avatar::Landmarks& p, int grid) {
   cv::Subdiv2D sub(cv::Rect(-grid, -grid, 3 * grid, 3 * grid));
-  for (int i = 0; i < 68; ++i) sub.insert(pt(p, i));
+  for (int i = 0; i < kNumPoints; ++i) sub.insert(pt(p, i));
   std::vector<cv::Vec6f> list;
   sub.getTriangleList(list);
   std::vector<std::array<int, 3>> tris;
   auto index_of = [&](float x, float y) {
-    for (int i = 0; i < 68; ++i)
+    for (int i = 0; i < kNumPoints; ++i)
       if (p(i, 0) == x && p(i, 1) == y) return i;
     return -1;
   };
@@ -104,7 +104,7 @@ avatar::Landmarks reference_shape(const avatar::Landmarks& neutral, int grid) {
   const float ang = std::atan2(b.y - a.y, b.x - a.x);
   const float c = std::cos(-ang), s = std::sin(-ang);
   avatar::Landmarks r;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     r(i, 0) = c * neutral(i, 0) - s * neutral(i, 1);
     r(i, 1) = s * neutral(i, 0) + c * neutral(i, 1);
   }
@@ -114,7 +114,7 @@ avatar::Landmarks reference_shape(const avatar::Landmarks& neutral, int grid) {
   const float k = span / std::max(x1 - x0, y1 - y0);
   const float ox = kGridMargin + 0.5f * (span - k * (x1 - x0));
   const float oy = kGridMargin + 0.5f * (span - k * (y1 - y0));
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     // Rounded to what the text form keeps, so a parsed basis is the trained one.
     r(i, 0) = std::round((ox + k * (r(i, 0) - x0)) * 1000.f) / 1000.f;
     r(i, 1) = std::round((oy + k * (r(i, 1) - y0)) * 1000.f) / 1000.f;
@@ -336,7 +336,9 @@ std::string serialize_texture_basis(const TextureBasis& b) {
   out += "# grayscale change per unit shape parameter, 1/100 grey levels, reference grid rows\n";
   out += fmt::format("guise-texture-basis 1\nsize {}\nparams {}\nreference\n", b.size,
                      kTextureParams);
-  for (int i = 0; i < 68; ++i) out += fmt::format("{:.3f} {:.3f}\n", b.reference(i, 0), b.reference(i, 1));
+  for (int i = 0; i < kNumPoints; ++i) {
+    out += fmt::format("{:.3f} {:.3f}\n", b.reference(i, 0), b.reference(i, 1));
+  }
   out += fmt::format("triangles {}\n", b.triangles.size());
   for (const auto& t : b.triangles) out += fmt::format("{} {} {}\n", t[0], t[1], t[2]);
   for (int k = 0; k < kTextureParams; ++k) {
@@ -371,7 +373,7 @@ Result<TextureBasis> parse_texture_basis(const std::string& text, const std::str
   if (!next() || std::sscanf(line.c_str(), "params %d", &params) != 1 || params != kTextureParams)
     return fail(fmt::format("expected 'params {}'", kTextureParams));
   if (!next() || line != "reference") return fail("expected 'reference'");
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     float x = 0, y = 0;
     if (!next() || std::sscanf(line.c_str(), "%f %f", &x, &y) != 2 || !std::isfinite(x) ||
         !std::isfinite(y))
@@ -385,7 +387,7 @@ Result<TextureBasis> parse_texture_basis(const std::string& text, const std::str
   for (int t = 0; t < count; ++t) {
     std::array<int, 3> tri{};
     if (!next() || std::sscanf(line.c_str(), "%d %d %d", &tri[0], &tri[1], &tri[2]) != 3 ||
-        std::any_of(tri.begin(), tri.end(), [](int v) { return v < 0 || v >= 68; }))
+        std::any_of(tri.begin(), tri.end(), [](int v) { return v < 0 || v >= kNumPoints; }))
       return fail("expected a triangle of three point indices 0..67");
     b.triangles.push_back(tri);
   }
@@ -438,7 +440,7 @@ void TextureSynth::prepare(const TextureBasis& basis, const avatar::Landmarks& f
   // Low-res pixel centre (u, v) sits at box + (u + 0.5) * step - 0.5 in the texture, which
   // is where cv::resize's bilinear up-sampling puts it.
   avatar::Landmarks local;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     local(i, 0) = (framed(i, 0) - static_cast<float>(box.x) + 0.5f) / static_cast<float>(step_) - 0.5f;
     local(i, 1) = (framed(i, 1) - static_cast<float>(box.y) + 0.5f) / static_cast<float>(step_) - 0.5f;
   }

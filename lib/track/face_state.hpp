@@ -6,15 +6,15 @@
 
 #include <Eigen/Core>
 
+#include "core/landmarks.hpp"
+
 namespace guise::track {
 
-/// \brief Number of landmarks (iBUG-68 layout, the order dlib's predictor and menpo use).
-inline constexpr int kNumPoints = 68;
+using guise::kNumPoints;  // core/landmarks.hpp
 /// \brief Number of deformation modes of the 3D shape model (models/shape_model.txt).
 inline constexpr int kShapeModes = 6;
 
-/// \brief 68 image points, one row per landmark, (x, y) in pixels of the tracked image.
-using Shape2D = Eigen::Matrix<float, kNumPoints, 2>;
+using guise::Shape2D;  // 68 image points (core/landmarks.hpp), pixels of the tracked image
 /// \brief 68 model points (x right, y down, z away from the camera), millimetres.
 using Shape3D = Eigen::Matrix<float, kNumPoints, 3>;
 /// \brief Deformation coefficients gamma of eq. 1 (see docs/models.md for each mode).

@@ -45,12 +45,12 @@ void set_symmetric(Shape3D& m, int i, double x, double y, double z) {
 }
 
 // Similarity (scale, rotation, translation) taking src onto dst in least squares (2D Umeyama).
-Eigen::Matrix<double, 68, 2> align_similarity(const Eigen::Matrix<double, 68, 2>& src,
-                                              const Eigen::Matrix<double, 68, 2>& dst) {
+Eigen::Matrix<double, kNumPoints, 2> align_similarity(const Eigen::Matrix<double, kNumPoints, 2>& src,
+                                                      const Eigen::Matrix<double, kNumPoints, 2>& dst) {
   const Eigen::RowVector2d ms = src.colwise().mean(), md = dst.colwise().mean();
-  const Eigen::Matrix<double, 68, 2> a = src.rowwise() - ms, b = dst.rowwise() - md;
+  const Eigen::Matrix<double, kNumPoints, 2> a = src.rowwise() - ms, b = dst.rowwise() - md;
   double sxx = 0, sxy = 0, n = 0;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     sxx += a(i, 0) * b(i, 0) + a(i, 1) * b(i, 1);
     sxy += a(i, 0) * b(i, 1) - a(i, 1) * b(i, 0);
     n += a.row(i).squaredNorm();
@@ -78,23 +78,23 @@ Shape3D ShapeModel::shape(const ShapeParams& gamma) const {
 ShapeModel build_shape_model(const std::vector<Shape2D>& frontal_shapes) {
   // Generalised Procrustes over the shapes and their mirror images, so the mean is
   // symmetric up to rounding before the explicit symmetrisation below.
-  std::vector<Eigen::Matrix<double, 68, 2>> shapes;
+  std::vector<Eigen::Matrix<double, kNumPoints, 2>> shapes;
   for (const Shape2D& s : frontal_shapes) {
     shapes.push_back(s.cast<double>());
     shapes.push_back(mirror_shape(s, 0).cast<double>());
   }
-  Eigen::Matrix<double, 68, 2> mean = shapes.front();
+  Eigen::Matrix<double, kNumPoints, 2> mean = shapes.front();
   for (int iter = 0; iter < 10; ++iter) {
-    Eigen::Matrix<double, 68, 2> acc = Eigen::Matrix<double, 68, 2>::Zero();
+    Eigen::Matrix<double, kNumPoints, 2> acc = Eigen::Matrix<double, kNumPoints, 2>::Zero();
     for (const auto& s : shapes) acc += align_similarity(s, mean);
     mean = acc / static_cast<double>(shapes.size());
     mean = mean.rowwise() - mean.colwise().mean();
-    mean /= std::sqrt(mean.squaredNorm() / 68.0);
+    mean /= std::sqrt(mean.squaredNorm() / kNumPoints);
   }
   // Upright: the left-half centroid to the right-half centroid is horizontal.
   Eigen::RowVector2d left = Eigen::RowVector2d::Zero(), right = Eigen::RowVector2d::Zero();
   int nl = 0;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const int j = mirror_permutation()[i];
     if (j == i) continue;
     if (mean(i, 0) < mean(j, 0)) { left += mean.row(i); ++nl; } else { right += mean.row(i); }
@@ -108,12 +108,12 @@ ShapeModel build_shape_model(const std::vector<Shape2D>& frontal_shapes) {
   mean *= scale;
 
   ShapeModel m;
-  std::array<double, 68> depth{};
+  std::array<double, kNumPoints> depth{};
   for (const auto& d : kDepth) {
     depth[d.index] = d.depth_mm;
     depth[mirror_permutation()[d.index]] = d.depth_mm;
   }
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const int j = mirror_permutation()[i];
     const double x = (mean(i, 0) - mean(j, 0)) / 2.0;
     const double y = (mean(i, 1) + mean(j, 1)) / 2.0;
@@ -243,12 +243,12 @@ Shape2D project(const ShapeFit& fit) {
 ShapeFit fit_shape_model(const ShapeModel& model, const Shape2D& points,
                          const ShapeFitOptions& options, const ShapeFit* warm) {
   constexpr int kP = 6 + kShapeModes;  // s, omega(3), t(2), gamma
-  const Eigen::Matrix<double, 68, 2> x2 = points.cast<double>();
+  const Eigen::Matrix<double, kNumPoints, 2> x2 = points.cast<double>();
   double s = 1.0;
   Eigen::Matrix3d rot = Eigen::Matrix3d::Identity();
   Eigen::Vector2d t = Eigen::Vector2d::Zero();
   Eigen::Matrix<double, kShapeModes, 1> gamma = Eigen::Matrix<double, kShapeModes, 1>::Zero();
-  const Eigen::Matrix<double, 68, 3> mean = model.mean.cast<double>();
+  const Eigen::Matrix<double, kNumPoints, 3> mean = model.mean.cast<double>();
 
   if (warm != nullptr && warm->pose.scale > 0.f) {
     s = warm->pose.scale;
@@ -257,8 +257,8 @@ ShapeFit fit_shape_model(const ShapeModel& model, const Shape2D& points,
     gamma = warm->gamma.cast<double>();
   } else {
     // Affine camera from the mean by least squares, then the nearest scaled rotation.
-    Eigen::Matrix<double, 68, 4> a;
-    a << mean, Eigen::Matrix<double, 68, 1>::Ones();
+    Eigen::Matrix<double, kNumPoints, 4> a;
+    a << mean, Eigen::Matrix<double, kNumPoints, 1>::Ones();
     const Eigen::Matrix<double, 4, 2> sol = a.colPivHouseholderQr().solve(x2);
     Eigen::Vector3d r1 = sol.block<3, 1>(0, 0), r2 = sol.block<3, 1>(0, 1);
     s = (r1.norm() + r2.norm()) / 2.0;
@@ -271,10 +271,10 @@ ShapeFit fit_shape_model(const ShapeModel& model, const Shape2D& points,
     t = sol.row(3).transpose();
   }
 
-  std::array<double, 68> w;
+  std::array<double, kNumPoints> w;
   w.fill(1.0);
-  std::array<double, 68> err{};
-  Eigen::Matrix<double, 68, 3> shape = mean;
+  std::array<double, kNumPoints> err{};
+  Eigen::Matrix<double, kNumPoints, 3> shape = mean;
   double rms = 0.0;
   for (int iter = 0; iter < options.iterations; ++iter) {
     shape = mean;
@@ -283,7 +283,7 @@ ShapeFit fit_shape_model(const ShapeModel& model, const Shape2D& points,
     Eigen::Matrix<double, kP, 1> g = Eigen::Matrix<double, kP, 1>::Zero();
     const Eigen::Matrix<double, 2, 3> pr = rot.topRows<2>();
     double wsum = 0, werr = 0;
-    for (int i = 0; i < 68; ++i) {
+    for (int i = 0; i < kNumPoints; ++i) {
       const Eigen::Vector3d xi = shape.row(i).transpose();
       const Eigen::Vector2d proj = s * pr * xi + t;
       const Eigen::Vector2d r = x2.row(i).transpose() - proj;
@@ -316,10 +316,10 @@ ShapeFit fit_shape_model(const ShapeModel& model, const Shape2D& points,
     t += d.segment<2>(4);
     gamma += d.segment<kShapeModes>(6);
     // Geman-McClure IRLS weights with sigma from the median error (as for eq. 2).
-    std::array<double, 68> sorted = err;
+    std::array<double, kNumPoints> sorted = err;
     std::nth_element(sorted.begin(), sorted.begin() + 34, sorted.end());
     const double sigma = std::max(1.4826 * sorted[34], static_cast<double>(options.min_sigma_mm) * s);
-    for (int i = 0; i < 68; ++i) {
+    for (int i = 0; i < kNumPoints; ++i) {
       const double q = sigma * sigma / (sigma * sigma + err[i] * err[i]);
       w[i] = q * q;
     }

@@ -18,9 +18,9 @@ namespace {
 
 constexpr int kIn = 2 * track::kNumPoints;
 
-Eigen::VectorXd as_vec(const Eigen::Matrix<double, 68, 2>& s) {
+Eigen::VectorXd as_vec(const Eigen::Matrix<double, kNumPoints, 2>& s) {
   Eigen::VectorXd v(kIn);
-  for (int i = 0; i < 68; ++i) v.segment<2>(2 * i) = s.row(i).transpose();
+  for (int i = 0; i < kNumPoints; ++i) v.segment<2>(2 * i) = s.row(i).transpose();
   return v;
 }
 
@@ -30,11 +30,11 @@ double kernel(const Eigen::VectorXd& a, const Eigen::VectorXd& b, double width) 
 
 }  // namespace
 
-Eigen::VectorXd normalise_shape2d(const Eigen::Matrix<double, 68, 2>& s, double& scale,
+Eigen::VectorXd normalise_shape2d(const Eigen::Matrix<double, kNumPoints, 2>& s, double& scale,
                                   Eigen::Matrix2d& rotation, Eigen::Vector2d& centroid) {
   centroid = s.colwise().mean().transpose();
-  Eigen::Matrix<double, 68, 2> c = s.rowwise() - centroid.transpose();
-  const double rms = std::sqrt(c.squaredNorm() / 68.0);
+  Eigen::Matrix<double, kNumPoints, 2> c = s.rowwise() - centroid.transpose();
+  const double rms = std::sqrt(c.squaredNorm() / kNumPoints);
   scale = rms > 0 ? 1.0 / rms : 1.0;
   const Eigen::Vector2d er = c.block<6, 2>(36, 0).colwise().mean().transpose();
   const Eigen::Vector2d el = c.block<6, 2>(42, 0).colwise().mean().transpose();
@@ -100,7 +100,7 @@ Result<KrrSynthesis> KrrSynthesis::train(const std::vector<SubjectShapes>& subje
     double sc;
     Eigen::Matrix2d rot;
     Eigen::Vector2d c;
-    const Eigen::Matrix<double, 68, 2> neu = subjects[i].neutral.cast<double>();
+    const Eigen::Matrix<double, kNumPoints, 2> neu = subjects[i].neutral.cast<double>();
     if (!neu.allFinite()) {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("expression synthesis: subject {}: non-finite landmarks",
@@ -108,8 +108,8 @@ Result<KrrSynthesis> KrrSynthesis::train(const std::vector<SubjectShapes>& subje
     }
     m.inputs_.row(i) = normalise_shape2d(neu, sc, rot, c).transpose();
     for (int e = 0; e < 6; ++e) {
-      const Eigen::Matrix<double, 68, 2> ex = subjects[i].expressions[e].cast<double>();
-      const Eigen::Matrix<double, 68, 2> d = ((ex - neu) * rot.transpose()) * sc;
+      const Eigen::Matrix<double, kNumPoints, 2> ex = subjects[i].expressions[e].cast<double>();
+      const Eigen::Matrix<double, kNumPoints, 2> d = ((ex - neu) * rot.transpose()) * sc;
       targets[e].row(i) = as_vec(d).transpose();
     }
   }
@@ -140,7 +140,7 @@ Result<KrrSynthesis> KrrSynthesis::train(const std::vector<SubjectShapes>& subje
         // Leave-one-out residual of KRR in closed form: alpha_i / (A^-1)_ii.
         double sq = 0;
         for (int i = 0; i < n; ++i) sq += (alpha.row(i) / ainv(i, i)).squaredNorm();
-        const double loo = std::sqrt(sq / (n * 68.0));
+        const double loo = std::sqrt(sq / (n * kNumPoints));
         if (loo < best.loo_rms) {
           best.loo_rms = loo;
           best.width = w;
@@ -160,14 +160,14 @@ track::Shape3D KrrSynthesis::synthesize(const track::Shape3D& neutral, int e) co
   double sc;
   Eigen::Matrix2d rot;
   Eigen::Vector2d c;
-  const Eigen::Matrix<double, 68, 2> xy = neutral.leftCols<2>().cast<double>();
+  const Eigen::Matrix<double, kNumPoints, 2> xy = neutral.leftCols<2>().cast<double>();
   const Eigen::VectorXd x = normalise_shape2d(xy, sc, rot, c);
   Eigen::VectorXd d = ex.mean;
   for (int i = 0; i < inputs_.rows(); ++i) {
     d += kernel(x, inputs_.row(i).transpose(), ex.width) * ex.alpha.row(i).transpose();
   }
   track::Shape3D out = neutral;
-  for (int i = 0; i < 68; ++i) {
+  for (int i = 0; i < kNumPoints; ++i) {
     const Eigen::Vector2d di = rot.transpose() * d.segment<2>(2 * i) / sc;
     out(i, 0) += static_cast<float>(di.x());
     out(i, 1) += static_cast<float>(di.y());

@@ -71,7 +71,7 @@ class KrrSynthesis {
 
 /// \brief Shape normalisation used by KrrSynthesis: centroid to 0, RMS radius 1, eye line
 /// horizontal. Returns the 136-vector and the similarity (scale, rotation, centroid).
-Eigen::VectorXd normalise_shape2d(const Eigen::Matrix<double, 68, 2>& s, double& scale,
+Eigen::VectorXd normalise_shape2d(const Eigen::Matrix<double, kNumPoints, 2>& s, double& scale,
                                   Eigen::Matrix2d& rotation, Eigen::Vector2d& centroid);
 
 }  // namespace guise::transfer
