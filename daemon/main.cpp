@@ -1,35 +1,28 @@
 // guised: the guise daemon. Options, config, the engine from lib/, signals, sd_notify.
-#include <fcntl.h>
 #include <pthread.h>
 #include <signal.h>
-#include <sys/stat.h>
-#include <unistd.h>
 #include <systemd/sd-daemon.h>
 
-#include <cerrno>
-#include <cstdio>
-#include <cstring>
 #include <mutex>
-#include <thread>
-#include <fstream>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "avatar/load.hpp"
 #include "config/config.hpp"
 #include "config/value.hpp"
-#include "control.hpp"
-#include "avatar/load.hpp"
+#include "core/log.hpp"
 #include "ipc/activation.hpp"
 #include "ipc/server.hpp"
-#include "core/log.hpp"
-#include "engine.hpp"
-#include "io/devices.hpp"
-#include "io/pipewire_sink.hpp"
+#include "runtime/control.hpp"
+#include "runtime/endpoints.hpp"
+#include "runtime/engine.hpp"
+#include "runtime/stats_file.hpp"
 
 namespace {
 
@@ -40,105 +33,6 @@ namespace config = guise::config;
 int fail(const Error& e) {
   spdlog::error("{}", e.message);
   return guise::exit_code_for(e.code);
-}
-
-/// Fills in the source and sinks when neither the command line nor the config names them.
-std::optional<Error> resolve_io(const config::Config& c, std::string& source,
-                                std::vector<std::string>& sinks) {
-  if (source.empty()) source = c.camera.source;
-  if (source.empty()) {
-    if (auto cam = guise::io::find_camera_device()) {
-      source = "v4l2:" + *cam;
-    } else {
-      return guise::make_error(Errc::kNotFound,
-                               "no camera found (no V4L2 capture device other than v4l2loopback); "
-                               "name one with --source v4l2:/dev/videoN, or replay a recording "
-                               "with --source replay:FILE, or set [camera] source in guise.toml");
-    }
-  }
-  if (sinks.empty()) sinks = c.output.sinks;
-  if (sinks.empty()) sinks.push_back("auto");
-  // "auto": the PipeWire camera node when a PipeWire server answers, and the v4l2loopback
-  // device labelled "guise" when it is loaded; both at once, so apps find guise whichever
-  // way they look.
-  std::vector<std::string> resolved;
-  for (const auto& s : sinks) {
-    if (s != "auto") {
-      resolved.push_back(s);
-      continue;
-    }
-    const std::size_t before = resolved.size();
-    if (guise::io::pipewire_server_reachable()) resolved.push_back("pipewire");
-    if (auto dev = guise::io::find_loopback_device("guise")) resolved.push_back("v4l2:" + *dev);
-    if (resolved.size() == before) {
-      return guise::make_error(
-          Errc::kNotFound,
-          fmt::format("no output: no PipeWire server answers at {}{} and no v4l2loopback "
-                      "device labelled 'guise' is loaded (load it with `modprobe v4l2loopback "
-                      "exclusive_caps=1 card_label=guise`, see docs/devices.md); start "
-                      "PipeWire, or name a sink: --sink pipewire (waits for a server), "
-                      "--sink y4m:FILE.y4m, or [output] sinks in guise.toml",
-                      guise::io::pipewire_socket_path(),
-                      guise::io::pipewire_supported() ? "" : " (built without PipeWire)"));
-    }
-  }
-  sinks = std::move(resolved);
-  return std::nullopt;
-}
-
-/// True when \p path names something that is there and is not a regular file (a device such
-/// as /dev/stdout, a fifo): written in place, never replaced by a rename.
-bool is_special_file(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode);
-}
-
-/// Checked before anything starts, so an unwritable --stats fails at once instead of after
-/// a whole session: the file is written at exit as PATH.partial, then renamed to PATH.
-std::optional<Error> check_stats_path(const std::string& path) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
-    return guise::make_error(Errc::kInvalidArgument,
-                             fmt::format("--stats {}: is a folder; name a file in it, e.g. {}/"
-                                         "stats.json", path, path));
-  }
-  if (is_special_file(path)) {
-    if (::access(path.c_str(), W_OK) != 0) {
-      return guise::make_error(Errc::kIo, fmt::format("--stats {}: cannot write it: {}", path,
-                                                      std::strerror(errno)));
-    }
-    return std::nullopt;
-  }
-  const std::string tmp = path + ".partial";
-  const bool existed = ::access(tmp.c_str(), F_OK) == 0;
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | O_NONBLOCK, 0644);
-  if (fd < 0) {
-    return guise::make_error(Errc::kIo,
-                             fmt::format("--stats {}: cannot create {}: {}; choose a folder you "
-                                         "may write to", path, tmp, std::strerror(errno)));
-  }
-  ::close(fd);
-  if (!existed) ::unlink(tmp.c_str());
-  return std::nullopt;
-}
-
-bool write_stats(const std::string& path, const nlohmann::json& stats) {
-  if (is_special_file(path)) {
-    std::ofstream f(path);
-    f << stats.dump(2) << '\n';
-    return static_cast<bool>(f.flush());
-  }
-  const std::string tmp = path + ".partial";
-  {
-    std::ofstream f(tmp);
-    f << stats.dump(2) << '\n';
-    if (!f.flush()) {
-      f.close();
-      std::remove(tmp.c_str());
-      return false;
-    }
-  }
-  return std::rename(tmp.c_str(), path.c_str()) == 0;
 }
 
 }  // namespace
@@ -199,7 +93,7 @@ int main(int argc, char** argv) {
     frames = static_cast<std::uint64_t>(*n);
   }
   if (stats_path) {
-    if (auto e = check_stats_path(*stats_path)) return fail(*e);
+    if (auto r = guise::runtime::check_stats_path(*stats_path); !r) return fail(r.error());
   }
   if (socket && !socket->empty() && std::filesystem::path(*socket).is_relative()) {
     // Relative to where guised was started, as for any other path on the command line.
@@ -250,7 +144,7 @@ int main(int argc, char** argv) {
   }
   if (auto v = config::validate(cfg); !v) return fail(v.error());
   spdlog::set_level(spdlog::level::from_str(cfg.daemon.log_level));
-  if (auto e = resolve_io(cfg, source, sinks)) return fail(*e);
+  if (auto r = guise::runtime::resolve_endpoints(cfg, source, sinks); !r) return fail(r.error());
 
   // Signals are taken synchronously by this thread; the engine's threads never see them.
   sigset_t signals;
@@ -294,7 +188,7 @@ int main(int argc, char** argv) {
     (*server)->stop();
     control.join();
   };
-  auto engine = guise::daemon::Engine::create({cfg, source, sinks, frames});
+  auto engine = guise::runtime::Engine::create({cfg, source, sinks, frames});
   if (!engine) {
     stop_control();
     return fail(engine.error());
@@ -323,7 +217,7 @@ int main(int argc, char** argv) {
     (*server)->post_event(event, data);
   });
   {
-    auto made = guise::daemon::make_control_handler(**engine, avatar_dir, reload);
+    auto made = guise::runtime::make_control_handler(**engine, avatar_dir, reload);
     if (!made) return fail(made.error());  // the build's command tables disagree
     std::lock_guard lock(handler_mutex);
     handler = std::move(*made);
@@ -364,9 +258,8 @@ int main(int argc, char** argv) {
   const auto stats = (*engine)->stats_json();
   spdlog::info("stopped: {}", (*engine)->status_line());
   int rc = 0;
-  if (stats_path && !write_stats(*stats_path, stats)) {
-    rc = fail(guise::make_error(Errc::kIo, fmt::format("--stats {}: cannot write the file: {}",
-                                                       *stats_path, std::strerror(errno))));
+  if (stats_path) {
+    if (auto r = guise::runtime::write_stats(*stats_path, stats); !r) rc = fail(r.error());
   }
   // Closes the sinks: a y4m file is published (renamed) here; a lost output fails the run.
   if (auto r = (*engine)->close_sinks(); !r && rc == 0) rc = guise::exit_code_for(r.error().code);

@@ -46,6 +46,7 @@ guise_tests(transfer guise_transfer)
 guise_tests(render guise_render guise_training)  # guise_training: the texture basis' rebuild test tracks the clip
 guise_tests(ipc guise_ipc)
 guise_tests(pipeline guise_pipeline guise_eval)  # guise_eval: the slow quality and photo tests
+guise_tests(runtime guise_runtime)
 
 # Whole-program tests (shell, driving the real binaries); see tests/cli/. A
 # *_slow_test.sh (whole real-time clips) carries label slow, so `scripts/test --quick`

@@ -54,7 +54,7 @@ std::variant<Request, ProtocolError> parse_request(std::string_view line);
 
 /// \brief One entry of the sorted command table: name, argument counts, one-line help,
 /// and who answers it: the server itself (`server`: subscribe, commands) or the handler
-/// it was given (guised's table of handlers, daemon/control.cpp, which checks it covers
+/// it was given (guised's table of handlers, lib/runtime/control.cpp, which checks it covers
 /// every other entry).
 struct CommandSpec {
   std::string_view name;

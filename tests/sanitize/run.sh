@@ -5,7 +5,8 @@
 #   asan  AddressSanitizer, LeakSanitizer and UBSan: every unit test (ctest label unit) and
 #         every CLI test (label cli), which drive the real guised and guisectl;
 #   tsan  ThreadSanitizer: the threaded code: the IPC server's unit tests (its own threads
-#         and clients), and the CLI tests that run the daemon's engine (capture, processing,
+#         and clients), the engine's (lib/runtime: its threads over a test source and
+#         sink), and the CLI tests that run the daemon's engine (capture, processing,
 #         detection and output threads, control hand-over, reload, stalls). The pipeline's
 #         unit tests start no thread (the detection thread is the engine's), so they are
 #         AddressSanitizer's only: under TSan they took 330 s and could find nothing.
@@ -29,11 +30,11 @@ case $mode in
     flavour=address,undefined
     unit_bins=(guise_core_test guise_config_test guise_io_test guise_track_test
                guise_avatar_test guise_transfer_test guise_render_test guise_ipc_test
-               guise_pipeline_test)
+               guise_pipeline_test guise_runtime_test)
     cli_tests=() ;;  # every tests/cli/*_test.sh
   tsan)
     flavour=thread
-    unit_bins=(guise_ipc_test)
+    unit_bins=(guise_ipc_test guise_runtime_test)
     cli_tests=(daemon_control daemon_outputs daemon_reload daemon_settings daemon_stall
                daemon_socket_activation) ;;
   *) echo "run.sh: unknown mode '$mode': use asan or tsan" >&2; exit 64 ;;

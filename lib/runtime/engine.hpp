@@ -16,11 +16,12 @@
 #include "io/devices.hpp"
 #include "io/sink.hpp"
 #include "io/source.hpp"
-#include "latest.hpp"
 #include "pipeline/pipeline.hpp"
+#include "runtime/clock.hpp"
+#include "runtime/latest_slot.hpp"
 #include "track/aligner.hpp"
 
-namespace guise::daemon {
+namespace guise::runtime {
 
 /// \brief Counters of a running daemon (all atomics: read from any thread).
 struct Counters {
@@ -36,14 +37,16 @@ struct Counters {
   std::atomic<std::uint64_t> face_switches{0};    ///< tracking moved to a clearly larger face
 };
 
-/// \brief The three threads of guised: capture, processing, output.
+/// \brief The four threads of guised: capture, processing, detection, output.
 ///
-/// Capture keeps at most one pending camera frame (latest wins). Processing renders it.
+/// Capture keeps at most one pending camera frame (latest wins). Processing renders it;
+/// face detection, when the tracker needs it, runs on its own thread off the frame path.
 /// Output runs on its own clock at the configured fps and always writes the newest
 /// rendered frame, repeating the last one when processing is late or the camera stalls:
 /// the virtual camera never freezes while the daemon runs. When the camera stalls or is
 /// lost, processing switches the output to the neutral avatar; camera pixels never reach
-/// a sink (sinks take RenderedFrame only).
+/// a sink (sinks take RenderedFrame only). The control thread (the caller of use_avatar(),
+/// set_setting() and the rest) hands its changes over; the frame threads never wait for it.
 class Engine {
  public:
   struct Options {
@@ -54,10 +57,22 @@ class Engine {
     std::string source;              ///< resolved source spec
     std::vector<std::string> sinks;  ///< resolved sink specs
     std::uint64_t frame_limit = 0;   ///< stop after this many output frames; 0 = run
+    /// Every time the engine reads or waits for; a test passes one of its own.
+    const Clock* clock = &system_clock();
+  };
+
+  /// \brief What create() opens from the specs; a test hands in its own.
+  struct Endpoints {
+    std::unique_ptr<io::Source> source;
+    std::vector<std::unique_ptr<io::Sink>> sinks;
+    std::string waiting_for;  ///< why the camera is not there yet (it is awaited), or empty
   };
 
   /// \brief Opens the source, the sinks and the pipeline; errors are fatal start-up errors.
   static Result<std::unique_ptr<Engine>> create(Options options);
+  /// \brief The same over a source and sinks already open (options.source and .sinks are
+  /// then only the names status shows).
+  static Result<std::unique_ptr<Engine>> create(Options options, Endpoints endpoints);
   ~Engine();
 
   /// \brief Starts the threads; returns at once.
@@ -96,8 +111,7 @@ class Engine {
   /// \brief Live settings (docs/ipc.md lists the keys).
   Result<std::string> get_setting(const std::string& key) const;
   Result<void> set_setting(const std::string& key, const std::string& value);
-  static const std::vector<std::string>& live_setting_keys();
-  nlohmann::json status_json() const;
+    nlohmann::json status_json() const;
   /// \brief Opens or closes the preview window sink (any thread). The window is opened and
   /// closed outside the sinks' lock: the output clock never waits for it. A window the user
   /// closed is opened again by set_preview(true).
@@ -115,6 +129,9 @@ class Engine {
 
  private:
   explicit Engine(Options options);
+  /// The engine and its pipeline (models, avatar), before any source or sink.
+  static Result<std::unique_ptr<Engine>> make(Options options);
+  void attach(Endpoints endpoints);
   void capture_loop();
   void process_loop();
   void output_loop();
@@ -123,10 +140,13 @@ class Engine {
   void note_tracking(bool ok, const std::string& reason);
 
   Options options_;
+  const Clock& clock_;
   std::unique_ptr<pipeline::Pipeline> pipeline_;
   std::unique_ptr<io::Source> source_;
   struct SinkSlot {
-    std::unique_ptr<io::Sink> sink;
+    /// Shared so that status_json() can ask a sink outside sinks_mutex_: a sink that is slow
+    /// to answer never holds up the output thread's writes.
+    std::shared_ptr<io::Sink> sink;
     bool failed = false;  ///< its last write failed (said once)
     bool ended = false;   ///< it ended for good (the preview window was closed): not written
     // The output thread's per-sink rate (under sinks_mutex_): frames delivered (the sink's
@@ -197,4 +217,4 @@ class Engine {
   std::thread capture_, process_, output_, detect_;
 };
 
-}  // namespace guise::daemon
+}  // namespace guise::runtime

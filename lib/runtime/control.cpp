@@ -1,4 +1,4 @@
-#include "control.hpp"
+#include "runtime/control.hpp"
 
 #include <algorithm>
 #include <condition_variable>
@@ -14,7 +14,7 @@
 #include "avatar/import.hpp"
 #include "avatar/package.hpp"
 
-namespace guise::daemon {
+namespace guise::runtime {
 
 namespace fs = std::filesystem;
 
@@ -347,4 +347,4 @@ Result<ipc::AsyncHandler> make_control_handler(Engine& engine, fs::path avatar_d
   });
 }
 
-}  // namespace guise::daemon
+}  // namespace guise::runtime

@@ -3,10 +3,10 @@
 #include <functional>
 #include <string>
 
-#include "engine.hpp"
+#include "runtime/engine.hpp"
 #include "ipc/server.hpp"
 
-namespace guise::daemon {
+namespace guise::runtime {
 
 /// \brief Maps protocol commands (lib/ipc/protocol.cpp's table) onto the engine: one
 /// handler per command the server does not answer itself, in a table of its own that
@@ -29,4 +29,4 @@ Result<void> check_control_table();
 /// '.', '_' and '-', not starting with '.'; so "../../etc/passwd" is refused.
 bool is_safe_avatar_name(const std::string& name);
 
-}  // namespace guise::daemon
+}  // namespace guise::runtime

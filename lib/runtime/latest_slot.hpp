@@ -5,7 +5,7 @@
 #include <mutex>
 #include <optional>
 
-namespace guise::daemon {
+namespace guise::runtime {
 
 /// \brief A hand-over slot between two threads that holds at most one value: the latest.
 ///
@@ -84,4 +84,4 @@ class LatestSlot {
   bool held_ = false;
 };
 
-}  // namespace guise::daemon
+}  // namespace guise::runtime

@@ -1,25 +1,22 @@
-#include "engine.hpp"
+#include "runtime/engine.hpp"
 
 #include <systemd/sd-daemon.h>
-#include <time.h>
 
-#include <chrono>
 #include <algorithm>
-#include <cmath>
-#include <cstdlib>
-
-#include <fmt/ranges.h>
+#include <chrono>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
-#include "avatar/load.hpp"
 #include "io/open.hpp"
 #include "io/spec.hpp"
 #include "io/y4m_sink.hpp"
+#include "runtime/camera_watch.hpp"
+#include "runtime/settings.hpp"
 #include "track/detector.hpp"
 
-namespace guise::daemon {
+namespace guise::runtime {
 
 using namespace std::chrono_literals;
 
@@ -28,13 +25,6 @@ namespace {
 constexpr auto kCaptureTimeout = 100ms;   // how often capture wakes to check stop / stalls
 constexpr auto kProcessTimeout = 50ms;
 constexpr int kRestartAfterStalls = 3;    // a stall this many stall_timeouts long reopens
-constexpr TimestampNs kNsPerSec = 1'000'000'000;
-
-void sleep_until_ns(TimestampNs t) {
-  timespec ts{static_cast<time_t>(t / kNsPerSec), static_cast<long>(t % kNsPerSec)};
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-  }
-}
 
 std::optional<PixelFormat> capture_format(const std::string& name) {
   if (name == "auto") return std::nullopt;
@@ -43,63 +33,59 @@ std::optional<PixelFormat> capture_format(const std::string& name) {
 
 }  // namespace
 
-Engine::Engine(Options options) : options_(std::move(options)) {}
+Engine::Engine(Options options) : options_(std::move(options)), clock_(*options_.clock) {}
 
 Engine::~Engine() {
   request_stop();
   join();
 }
 
-Result<std::unique_ptr<Engine>> Engine::create(Options options) {
+Result<std::unique_ptr<Engine>> Engine::make(Options options) {
   std::unique_ptr<Engine> e(new Engine(std::move(options)));
-  const config::Config& c = e->options_.config;
-
-  pipeline::Settings settings;
-  settings.output = {c.output.width, c.output.height, c.output.fps, c.output.format};
-  settings.framing = c.render.framing;
-  auto background = render::parse_background(c.render.background);
-  if (!background) {
-    return make_error(background.error().code,
-                      fmt::format("render.background: {}", background.error().message));
-  }
-  // A colour also fills the letterbox bars; keep and an image leave them black.
-  if (background->mode == avatar::BackgroundMode::kColour) settings.background = background->colour;
-  settings.background_override = std::move(*background);
-  settings.avatar = c.avatar.name;
-  settings.avatar_dir = c.avatar.directory.empty() ? avatar::default_avatar_dir()
-                                                   : std::filesystem::path(c.avatar.directory);
-  settings.backend = c.render.backend;
-  settings.mouth = c.render.mouth;
-  settings.alpha = static_cast<float>(c.transfer.alpha);
-  settings.pose_damping = static_cast<float>(c.transfer.pose_damping);
-  settings.smoothing_hz = static_cast<float>(c.tracking.smoothing);
-  settings.smoothing_beta = static_cast<float>(c.tracking.smoothing_beta);
-  settings.switch_area_ratio = static_cast<float>(c.tracking.switch_area_ratio);
-  settings.switch_checks = c.tracking.switch_checks;
-  settings.texture_weight = static_cast<float>(c.render.texture_weight);
-  auto pipeline = pipeline::Pipeline::create(settings);
+  auto settings = pipeline_settings(e->options_.config);
+  if (!settings) return settings.error();
+  auto pipeline = pipeline::Pipeline::create(*settings);
   if (!pipeline) return pipeline.error();
   e->pipeline_ = std::move(*pipeline);
   e->avatar_name_ = e->pipeline_->avatar_name();
   e->renderer_ = e->pipeline_->renderer_description();
   e->pipeline_->set_deferred_detection(true);
   spdlog::info("renderer: {}", e->renderer_);
+  e->live_ = std::make_shared<const config::Config>(e->options_.config);
+  return e;
+}
 
+void Engine::attach(Endpoints endpoints) {
+  source_ = std::move(endpoints.source);
+  waiting_for_ = std::move(endpoints.waiting_for);
+  if (!waiting_for_.empty()) {
+    spdlog::warn("camera: {} (checked every {:.1f} s); the output shows the neutral avatar "
+                 "meanwhile",
+                 waiting_for_, options_.config.camera.reopen_interval);
+  }
+  for (auto& sink : endpoints.sinks) sinks_.push_back({std::move(sink)});
+}
+
+Result<std::unique_ptr<Engine>> Engine::create(Options options) {
+  // The pipeline first: a bad avatar or model is refused before any device is opened or
+  // any output file created.
+  auto made = make(std::move(options));
+  if (!made) return made.error();
+  std::unique_ptr<Engine> e = std::move(*made);
+  const config::Config& c = e->options_.config;
+  const io::OutputFormat output{c.output.width, c.output.height, c.output.fps, c.output.format};
+  Endpoints endpoints;
   io::CaptureRequest request{c.camera.width, c.camera.height, c.camera.fps,
                              capture_format(c.camera.format)};
   io::ReplayOptions replay;
   replay.realtime = true;  // in the daemon a recording stands in for a camera
   // A camera given by path that is not plugged in yet is waited for, and that is said
   // once, here; any other failure to open it ends the start.
-  auto source = io::open_source_or_wait(e->options_.source, request, replay, &e->waiting_for_);
+  auto source =
+      io::open_source_or_wait(e->options_.source, request, replay, &endpoints.waiting_for);
   if (!source) return source.error();
-  e->source_ = std::move(*source);
-  spdlog::info("source: {}", e->source_->info().description);
-  if (!e->waiting_for_.empty()) {
-    spdlog::warn("camera: {} (checked every {:.1f} s); the output shows the neutral avatar "
-                 "meanwhile",
-                 e->waiting_for_, c.camera.reopen_interval);
-  }
+  endpoints.source = std::move(*source);
+  spdlog::info("source: {}", endpoints.source->info().description);
 
   std::vector<std::string> y4m_targets;
   for (const auto& spec : e->options_.sinks) {
@@ -107,15 +93,21 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   }
   if (auto r = io::check_y4m_targets(y4m_targets); !r) return r.error();
   for (const auto& spec : e->options_.sinks) {
-    auto sink = io::open_sink(spec, settings.output);
+    auto sink = io::open_sink(spec, output);
     if (!sink) return sink.error();
-    spdlog::info("sink: {} ({}x{} {} at {} fps)", (*sink)->description(), settings.output.width,
-                 settings.output.height, to_string(settings.output.pixel_format),
-                 settings.output.fps);
-    e->sinks_.push_back({std::move(*sink)});
+    spdlog::info("sink: {} ({}x{} {} at {} fps)", (*sink)->description(), output.width,
+                 output.height, to_string(output.pixel_format), output.fps);
+    endpoints.sinks.push_back(std::move(*sink));
   }
-  e->live_ = std::make_shared<const config::Config>(c);
+  e->attach(std::move(endpoints));
   return e;
+}
+
+Result<std::unique_ptr<Engine>> Engine::create(Options options, Endpoints endpoints) {
+  auto made = make(std::move(options));
+  if (!made) return made.error();
+  (*made)->attach(std::move(endpoints));
+  return made;
 }
 
 Result<void> Engine::close_sinks() {
@@ -132,7 +124,7 @@ Result<void> Engine::close_sinks() {
 }
 
 void Engine::start() {
-  started_ns_.store(monotonic_now_ns());
+  started_ns_.store(clock_.now());
   // The first thing any sink sees is the neutral avatar, before any camera frame.
   if (auto first = pipeline_->neutral()) output_slot_.put(std::move(*first));
   capture_ = std::thread([this] { capture_loop(); });
@@ -164,29 +156,26 @@ void Engine::set_camera_ok(bool ok, const std::string& why) {
 }
 
 void Engine::capture_loop() {
-  const auto stall_ns = static_cast<TimestampNs>(options_.config.camera.stall_timeout * kNsPerSec);
-  const auto reopen_ns =
-      static_cast<TimestampNs>(options_.config.camera.reopen_interval * kNsPerSec);
-  TimestampNs last_frame = monotonic_now_ns();
-  bool lost = false;
-  TimestampNs next_reopen = 0;
+  const config::Config::Camera& cam = options_.config.camera;
+  CameraWatch watch({static_cast<TimestampNs>(cam.stall_timeout * kNsPerSec),
+                     static_cast<TimestampNs>(cam.reopen_interval * kNsPerSec),
+                     kRestartAfterStalls},
+                    clock_.now());
   std::string last_reopen_error = waiting_for_;  // create() said that one already
-  bool restart = false;
   while (!stop_.load()) {
-    if (lost) {
-      const TimestampNs now = monotonic_now_ns();
-      if (now < next_reopen) {
-        sleep_until_ns(std::min(next_reopen, now + kNsPerSec / 10));
-        continue;
-      }
+    const CameraWatch::Step step = watch.next(clock_.now());
+    if (step == CameraWatch::Step::kWait) {
+      clock_.sleep_until(std::min(watch.reopen_at(), clock_.now() + kNsPerSec / 10));
+      continue;
+    }
+    if (step != CameraWatch::Step::kRead) {
       // Nobody may hold a frame of the old device while it is reopened (its pool may go).
       camera_slot_.clear_and_wait_idle([this] { return stop_.load(); });
       const io::SourceInfo before = source_->info();
-      if (auto r = restart ? source_->restart() : source_->reopen(); r) {
-        lost = false;
-        restart = false;
+      if (auto r = step == CameraWatch::Step::kRestart ? source_->restart() : source_->reopen();
+          r) {
+        watch.reopened(clock_.now());
         last_reopen_error.clear();
-        last_frame = monotonic_now_ns();
         const io::SourceInfo now_info = source_->info();
         spdlog::info("camera: reopened {}", now_info.description);
         if (now_info.width != before.width || now_info.height != before.height) {
@@ -199,16 +188,16 @@ void Engine::capture_loop() {
         // Said once per distinct reason, so the log shows why the camera stays away.
         if (r.error().message != last_reopen_error) {
           spdlog::warn("camera: reopen failed: {}; retrying every {:.1f} s", r.error().message,
-                       options_.config.camera.reopen_interval);
+                       cam.reopen_interval);
           last_reopen_error = r.error().message;
         }
-        next_reopen = monotonic_now_ns() + reopen_ns;
+        watch.reopen_failed(clock_.now());
       }
       continue;
     }
     auto frame = source_->read(kCaptureTimeout);
     if (frame) {
-      last_frame = monotonic_now_ns();
+      watch.frame(clock_.now());
       counters_.frames_in.fetch_add(1);
       set_camera_ok(true, "");
       if (camera_slot_.put(std::move(*frame))) counters_.dropped_in.fetch_add(1);
@@ -216,21 +205,19 @@ void Engine::capture_loop() {
     }
     const Error& err = frame.error();
     switch (err.code) {
-      case Errc::kTimeout:
-        if (monotonic_now_ns() - last_frame > stall_ns) {
-          set_camera_ok(false, fmt::format("no frame for {:.1f} s (stalled)",
-                                           options_.config.camera.stall_timeout));
+      case Errc::kTimeout: {
+        const CameraWatch::Timeout t = watch.timed_out(clock_.now());
+        if (t.stalled) {
+          set_camera_ok(false, fmt::format("no frame for {:.1f} s (stalled)", cam.stall_timeout));
         }
         // Stalled for long: let go of the device and open it again (the producer may have
         // switched resolution, which it cannot do while we hold the device).
-        if (monotonic_now_ns() - last_frame > kRestartAfterStalls * stall_ns) {
+        if (t.restart) {
           spdlog::info("camera: stalled for {:.1f} s; reopening it",
-                       kRestartAfterStalls * options_.config.camera.stall_timeout);
-          lost = true;
-          restart = true;
-          next_reopen = monotonic_now_ns();
+                       kRestartAfterStalls * cam.stall_timeout);
         }
         break;
+      }
       case Errc::kCorrupt:
         counters_.corrupt_frames.fetch_add(1);
         spdlog::debug("camera: skipped a bad frame: {}", err.message);
@@ -246,8 +233,7 @@ void Engine::capture_loop() {
         return;
       default:  // kDeviceLost and anything unexpected: keep the output going, retry
         set_camera_ok(false, err.message);
-        lost = true;
-        next_reopen = monotonic_now_ns() + reopen_ns;
+        watch.lost(clock_.now());
         break;
     }
   }
@@ -256,6 +242,9 @@ void Engine::capture_loop() {
 void Engine::process_loop() {
   bool showing_neutral = true;
   while (!stop_.load()) {
+    // The frame first, then what was handed over meanwhile: a setting, an avatar or a
+    // recalibration asked for before a camera frame arrived applies to that frame.
+    auto camera = camera_slot_.take(kProcessTimeout);
     {
       std::optional<avatar::Avatar> next;
       {
@@ -318,10 +307,9 @@ void Engine::process_loop() {
       }
       detect_in_flight_.store(false);
     }
-    auto camera = camera_slot_.take(kProcessTimeout);
     if (camera && camera_ok_.load() && !paused_.load()) {
       auto out = pipeline_->process(*camera);
-      last_latency_ns_.store(monotonic_now_ns() - camera->timestamp());
+      last_latency_ns_.store(clock_.now() - camera->timestamp());
       camera.reset();
       camera_slot_.done();
       const auto& face = pipeline_->face();
@@ -384,10 +372,10 @@ void Engine::output_loop() {
   std::uint64_t watchdog_usec = 0;
   const bool watchdog = sd_watchdog_enabled(0, &watchdog_usec) > 0;
   TimestampNs next_watchdog = 0;
-  TimestampNs next = monotonic_now_ns();
+  OutputTicks ticks(period, clock_.now());
   std::uint64_t last_sequence = ~0ULL;
   while (!stop_.load()) {
-    sleep_until_ns(next);
+    clock_.sleep_until(ticks.next());
     std::optional<RenderedFrame> frame = output_slot_.peek();
     if (frame) {
       if (frame->sequence() == last_sequence) counters_.repeated.fetch_add(1);
@@ -416,9 +404,9 @@ void Engine::output_loop() {
             }
           }
         }
-        update_sink_rates(monotonic_now_ns());
+        update_sink_rates(clock_.now());
       }
-      const TimestampNs now = monotonic_now_ns();
+      const TimestampNs now = clock_.now();
       if (switch_done && switch_requested_ns_.exchange(0) != 0) {
         const double ms = static_cast<double>(now - requested) / 1e6;
         last_switch_ms_.store(ms);
@@ -440,17 +428,13 @@ void Engine::output_loop() {
         break;
       }
     }
-    const TimestampNs now = monotonic_now_ns();
+    const TimestampNs now = clock_.now();
     if (watchdog && now >= next_watchdog) {
       sd_notify(0, "WATCHDOG=1");
       sd_notifyf(0, "STATUS=%s", status_line().c_str());
       next_watchdog = now + static_cast<TimestampNs>(watchdog_usec) * 1000 / 2;
     }
-    next += period;
-    if (now > next + period) {  // far behind (suspend, overload): skip, don't burst
-      counters_.late_ticks.fetch_add(static_cast<std::uint64_t>((now - next) / period));
-      next = now + period;
-    }
+    counters_.late_ticks.fetch_add(ticks.advance(now));  // far behind: skipped, no burst
   }
   if (source_) source_->interrupt();
   camera_slot_.wake();
@@ -462,35 +446,6 @@ std::shared_ptr<const config::Config> Engine::live_config() const {
 }
 
 const track::Aligner& Engine::aligner() const { return pipeline_->aligner(); }
-
-namespace {
-/// The keys that take effect only at a restart and differ between \p a and \p b.
-std::vector<std::string> changed_restart_keys(const config::Config& a, const config::Config& b) {
-  std::vector<std::string> keys;
-  const auto note = [&](const char* key, bool changed) {
-    if (changed) keys.emplace_back(key);
-  };
-  note("camera.source", a.camera.source != b.camera.source);
-  note("camera.width", a.camera.width != b.camera.width);
-  note("camera.height", a.camera.height != b.camera.height);
-  note("camera.fps", a.camera.fps != b.camera.fps);
-  note("camera.format", a.camera.format != b.camera.format);
-  note("camera.stall_timeout", a.camera.stall_timeout != b.camera.stall_timeout);
-  note("camera.reopen_interval", a.camera.reopen_interval != b.camera.reopen_interval);
-  note("output.sinks", a.output.sinks != b.output.sinks);
-  note("output.width", a.output.width != b.output.width);
-  note("output.height", a.output.height != b.output.height);
-  note("output.fps", a.output.fps != b.output.fps);
-  note("output.format", a.output.format != b.output.format);
-  note("avatar.directory", a.avatar.directory != b.avatar.directory);
-  note("render.backend", a.render.backend != b.render.backend);
-  note("render.framing", a.render.framing != b.render.framing);
-  note("tracking.switch_area_ratio", a.tracking.switch_area_ratio != b.tracking.switch_area_ratio);
-  note("tracking.switch_checks", a.tracking.switch_checks != b.tracking.switch_checks);
-  note("daemon.socket", a.daemon.socket != b.daemon.socket);
-  return keys;
-}
-}  // namespace
 
 void Engine::apply_reload(const config::Config& before, const config::Config& after) {
   // Only what the file changed: the rest keeps what the user chose while running.
@@ -516,27 +471,10 @@ void Engine::apply_reload(const config::Config& before, const config::Config& af
   {
     std::lock_guard writer(settings_mutex_);
     std::lock_guard lock(pending_mutex_);
-    auto next = std::make_shared<config::Config>(*live_);
+    auto next = std::make_shared<config::Config>(merge_reload(*live_, before, after));
     if (background) {
       next->render.background = after.render.background;
       pending_background_ = std::move(background);
-    }
-    if (after.daemon.log_level != before.daemon.log_level) {
-      next->daemon.log_level = after.daemon.log_level;
-    }
-    if (after.tracking.smoothing != before.tracking.smoothing) {
-      next->tracking.smoothing = after.tracking.smoothing;
-    }
-    if (after.tracking.smoothing_beta != before.tracking.smoothing_beta) {
-      next->tracking.smoothing_beta = after.tracking.smoothing_beta;
-    }
-    if (after.transfer.alpha != before.transfer.alpha) next->transfer.alpha = after.transfer.alpha;
-    if (after.transfer.pose_damping != before.transfer.pose_damping) {
-      next->transfer.pose_damping = after.transfer.pose_damping;
-    }
-    if (after.render.mouth != before.render.mouth) next->render.mouth = after.render.mouth;
-    if (after.render.texture_weight != before.render.texture_weight) {
-      next->render.texture_weight = after.render.texture_weight;
     }
     live_ = std::move(next);
   }
@@ -555,7 +493,7 @@ Result<void> Engine::set_preview(bool on) {
   // The sinks' lock is held only to take a sink out or put one in: opening a window (slow,
   // or stuck on an X server that does not answer) and closing one happen outside it, so
   // the output thread never waits for them.
-  std::unique_ptr<io::Sink> old;
+  std::shared_ptr<io::Sink> old;
   {
     std::lock_guard lock(sinks_mutex_);
     auto it = std::find_if(sinks_.begin(), sinks_.end(), is_preview);
@@ -594,7 +532,7 @@ Result<void> Engine::use_avatar(const std::string& ref) {
     // Reset before the processing thread can take the avatar and set switch_sequence_:
     // after it, the switch would never be reported.
     switch_sequence_.store(0);
-    switch_requested_ns_.store(monotonic_now_ns());
+    switch_requested_ns_.store(clock_.now());
     pending_avatar_ = std::move(*loaded);
   }
   camera_slot_.wake();  // the processing thread switches now, not at its next timeout
@@ -608,55 +546,12 @@ void Engine::set_paused(bool paused) {
   camera_slot_.wake();
 }
 
-namespace {
-// Live settings: key -> how `get` shows the config field of the same name. `set` goes
-// through config::set_value(), the schema's rule for that key, so there is no second setter.
-struct LiveKey {
-  const char* key;
-  std::string (*get)(const config::Config&);
-};
-const LiveKey kLiveKeys[] = {
-    {"alpha", [](const config::Config& c) { return fmt::format("{}", c.transfer.alpha); }},
-    {"log_level", [](const config::Config& c) { return c.daemon.log_level; }},
-    {"mouth", [](const config::Config& c) { return std::string(to_string(c.render.mouth)); }},
-    {"background", [](const config::Config& c) { return c.render.background; }},
-    {"pose_damping", [](const config::Config& c) { return fmt::format("{}", c.transfer.pose_damping); }},
-    {"smoothing", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing); }},
-    {"smoothing_beta", [](const config::Config& c) { return fmt::format("{}", c.tracking.smoothing_beta); }},
-    {"texture_weight", [](const config::Config& c) { return fmt::format("{}", c.render.texture_weight); }},
-};
-const LiveKey* find_live_key(const std::string& key) {
-  for (const auto& k : kLiveKeys) {
-    if (key == k.key) return &k;
-  }
-  return nullptr;
-}
-}  // namespace
-
-const std::vector<std::string>& Engine::live_setting_keys() {
-  static const std::vector<std::string> keys = [] {
-    std::vector<std::string> v;
-    for (const auto& k : kLiveKeys) v.emplace_back(k.key);
-    return v;
-  }();
-  return keys;
-}
-
 Result<std::string> Engine::get_setting(const std::string& key) const {
-  const LiveKey* k = find_live_key(key);
-  if (!k) {
-    return make_error(Errc::kNotFound, fmt::format("no live setting '{}'; live settings: {}", key,
-                                                   fmt::join(live_setting_keys(), ", ")));
-  }
-  return k->get(*live_config());
+  return get_live_setting(*live_config(), key);
 }
 
 Result<void> Engine::set_setting(const std::string& key, const std::string& value) {
-  const LiveKey* k = find_live_key(key);
-  if (!k) {
-    return make_error(Errc::kNotFound, fmt::format("no live setting '{}'; live settings: {}", key,
-                                                   fmt::join(live_setting_keys(), ", ")));
-  }
+  if (auto known = get_live_setting(config::Config{}, key); !known) return known.error();
   // One validation per setting: the config schema's, as for the file and reload. The value
   // alone is checked first, so a bad one is refused before an image is decoded.
   {
@@ -708,15 +603,28 @@ nlohmann::json Engine::status_json() const {
   j["source"] = options_.source;
   j["sinks"] = options_.sinks;
   {
-    // Each sink: its state, its readers (when it can tell) and the rate it delivers at.
+    // Each sink: its state, its readers (when it can tell) and the rate it delivers at. The
+    // sinks are asked outside sinks_mutex_, which the output thread writes under.
+    struct Seen {
+      std::shared_ptr<io::Sink> sink;
+      const char* state;
+      double fps;
+      std::uint64_t written;
+    };
+    std::vector<Seen> seen;
+    {
+      std::lock_guard lock(sinks_mutex_);
+      for (const SinkSlot& s : sinks_) {
+        seen.push_back({s.sink, s.ended ? "ended" : s.failed ? "failing" : nullptr, s.fps,
+                        s.written});
+      }
+    }
     nlohmann::json outputs = nlohmann::json::array();
-    std::lock_guard lock(sinks_mutex_);
-    for (const SinkSlot& s : sinks_) {
+    for (const Seen& s : seen) {
       const io::SinkStatus st = s.sink->status();
       nlohmann::json o = {{"sink", s.sink->description()},
-                          {"state", s.ended    ? "ended"
-                                    : s.failed ? "failing"
-                                    : st.state.empty() ? "writing"
+                          {"state", s.state                ? std::string(s.state)
+                                    : st.state.empty() ? std::string("writing")
                                                        : st.state},
                           {"fps", s.fps},
                           {"frames", st.delivered.value_or(s.written)}};
@@ -739,7 +647,7 @@ nlohmann::json Engine::status_json() const {
 }
 
 std::string Engine::status_line() const {
-  const double up = static_cast<double>(monotonic_now_ns() - started_ns_.load()) / kNsPerSec;
+  const double up = static_cast<double>(clock_.now() - started_ns_.load()) / kNsPerSec;
   std::string name;
   {
     std::lock_guard lock(pending_mutex_);
@@ -769,8 +677,8 @@ nlohmann::json Engine::stats_json() const {
       {"output_fps", out > 1 && span > 0 ? static_cast<double>(out - 1) / span : 0.0},
       {"configured_fps", options_.config.output.fps},
       {"latency_ms", static_cast<double>(last_latency_ns_.load()) / 1e6},
-      {"uptime_s", static_cast<double>(monotonic_now_ns() - started_ns_.load()) / kNsPerSec},
+      {"uptime_s", static_cast<double>(clock_.now() - started_ns_.load()) / kNsPerSec},
   };
 }
 
-}  // namespace guise::daemon
+}  // namespace guise::runtime
