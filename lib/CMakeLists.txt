@@ -17,7 +17,11 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(config)
+# The preview module's folder below PREFIX (installed there; the build tree mirrors it). Two
+# levels below lib/: CPack adds ldconfig calls for a shared object in lib/ or lib/*/.
+set(GUISE_PREVIEW_MODULE_SUBDIR lib/guise/modules)
 add_subdirectory(io)
+add_subdirectory(preview)
 add_subdirectory(track)
 add_subdirectory(avatar)
 add_subdirectory(transfer)

@@ -40,6 +40,11 @@ endfunction()
 guise_tests(core guise_core opencv_imgcodecs)
 guise_tests(config guise_config)
 guise_tests(io guise_io opencv_imgcodecs)
+# The preview sink's tests use its class directly (snapshots, the close button) and, through
+# io::open_preview_sink(), the module guised loads (BUILD/lib/guise/modules/guise-preview.so).
+target_sources(guise_io_test PRIVATE ${PROJECT_SOURCE_DIR}/lib/preview/preview_sink.cpp)
+target_link_libraries(guise_io_test PRIVATE glfw OpenGL::GL)
+add_dependencies(guise_io_test guise_preview)
 guise_tests(track guise_track guise_training)  # guise_training: the model rebuild tests
 guise_tests(avatar guise_avatar)
 guise_tests(transfer guise_transfer)

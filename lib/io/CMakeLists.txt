@@ -1,5 +1,6 @@
-# The preview blits with legacy GL 2.1 calls; GLFW itself only loads the context.
-set(io_private opencv_videoio opencv_imgcodecs opencv_imgproc glfw OpenGL::GL)
+# The preview window is a module of its own (lib/preview), loaded with dlopen() when a
+# preview is asked for (preview_loader.cpp): guise_io links no GLFW and no desktop GL.
+set(io_private opencv_videoio opencv_imgcodecs opencv_imgproc ${CMAKE_DL_LIBS})
 if(LIBCAMERA_FOUND)
   list(APPEND io_private PkgConfig::LIBCAMERA)
 endif()
@@ -16,3 +17,5 @@ endif()
 if(PIPEWIRE_FOUND)
   target_compile_definitions(guise_io PRIVATE GUISE_HAVE_PIPEWIRE=1)
 endif()
+target_compile_definitions(guise_io PRIVATE
+                           GUISE_PREVIEW_MODULE_DIR="${CMAKE_INSTALL_PREFIX}/${GUISE_PREVIEW_MODULE_SUBDIR}")

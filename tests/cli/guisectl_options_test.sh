@@ -58,6 +58,14 @@ check "guised --version exits 0" test $? = 0
 ldd "$GUISECTL" >"$T/ldd"
 check "guisectl loads no dlib, OpenCV, OpenGL or GLFW (ldd)" \
   sh -c "! grep -Ei 'dlib|opencv|libGL|libEGL|glfw' '$T/ldd'"
+# guised renders with EGL/GLES when it can, but the preview window (GLFW, desktop GL) is a
+# module it loads only when a preview is asked for. Its own NEEDED entries (readelf): ldd
+# also lists Debian's libopencv_core, built with OpenGL support, which needs libGLX.
+readelf -d "$GUISED" >"$T/needed-guised"
+check "guised links no GLFW and no desktop GL (libGL, libGLX): the preview is a module (readelf)" \
+  sh -c "grep -q NEEDED '$T/needed-guised' && ! grep -Ei 'NEEDED.*(glfw|libGL\.so|libGLX)' '$T/needed-guised'"
+check "the preview module is built where guised looks for it" \
+  test -f "$(dirname "$GUISED")/../lib/guise/modules/guise-preview.so"
 check "guisectl-offline is built beside guisectl" test -x "$(dirname "$GUISECTL")/guisectl-offline"
 "$GUISECTL" --log-level error replay --help >"$T/replay-help"
 check "guisectl replay reaches the offline tools (its options are listed)" grep -q -- "--framing" "$T/replay-help"

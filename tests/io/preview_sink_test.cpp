@@ -1,4 +1,4 @@
-#include "io/preview_sink.hpp"
+#include "preview/preview_sink.hpp"
 
 #include <fcntl.h>
 #include <signal.h>

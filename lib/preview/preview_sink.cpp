@@ -1,16 +1,15 @@
-#include "io/preview_sink.hpp"
+#include "preview/preview_sink.hpp"
 
 #include <GLFW/glfw3.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
-
-#include "io/devices.hpp"
 
 namespace guise::io {
 namespace {
@@ -233,10 +232,17 @@ void PreviewSink::wake() {
   if (glfw_live_) glfwPostEmptyEvent();
 }
 
-Result<std::unique_ptr<Sink>> open_preview_sink(const Spec&, const OutputFormat& format) {
-  auto sink = PreviewSink::open(format);
-  if (!sink) return sink.error();
-  return std::unique_ptr<Sink>(std::move(*sink));
-}
-
 }  // namespace guise::io
+
+// The module's one entry point (preview/preview_sink.hpp, kPreviewEntry).
+extern "C" guise::io::Sink* guise_preview_open(const guise::io::OutputFormat* format, int* code,
+                                               char* error, std::size_t error_size) {
+  auto sink = guise::io::PreviewSink::open(*format);
+  if (sink) return sink->release();
+  *code = static_cast<int>(sink.error().code);
+  if (error_size > 0) {
+    std::strncpy(error, sink.error().message.c_str(), error_size - 1);
+    error[error_size - 1] = '\0';
+  }
+  return nullptr;
+}

@@ -15,6 +15,15 @@
 
 namespace guise::io {
 
+/// \brief The entry point of the preview module (guise-preview.so, built from this folder),
+/// which io::open_preview_sink() loads with dlopen() the first time a preview is asked
+/// for: guised itself links no GLFW and no desktop GL. It opens a PreviewSink, or returns
+/// null with the error's Errc in \p code and its message in \p error (NUL-terminated, cut
+/// to \p error_size).
+inline constexpr const char* kPreviewEntry = "guise_preview_open";
+using PreviewOpenFn = Sink* (*)(const OutputFormat* format, int* code, char* error,
+                                std::size_t error_size);
+
 /// \brief A GLFW 3.3 window showing the output (legacy GL texture blit).
 ///
 /// Every GLFW and GL call happens on the sink's own thread, so write() (output thread)
