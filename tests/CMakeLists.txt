@@ -101,11 +101,14 @@ set_tests_properties(e2e.vm PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIM
 # e2e.uvc: a real uvcvideo webcam in a qemu guest (the UVC gadget over a patched dummy_hcd,
 # tests/e2e/uvc): guised's V4L2 and libcamera sources, unplug and re-plug. Skipped (77)
 # without qemu, udev or the kernel packages. TIMEOUT: the boot 120 s and the guest test
-# 300 s (GUISE_VM_TIMEOUT), each x4, plus staging. Not RUN_SERIAL: it may share the cores
-# (its waits scale with the guest's measured speed).
+# 300 s (GUISE_VM_TIMEOUT), each x4, plus staging. RUN_SERIAL, like e2e.vm: its waits
+# scale with the guest's speed measured at its start, and a test started beside it later
+# (the ASan CLI tests, mmdebstrap, the browsers) slowed it past them (a re-detection under
+# TCG took 6.5 s against 8 s allowed; measuring the speed again mid-run measured guised's
+# own load, a factor of 5.8-7.9, which would make the bounds meaningless).
 add_test(NAME e2e.uvc COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/uvc/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.uvc PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 2000
-                     SKIP_RETURN_CODE 77 LABELS e2e)
+                     RUN_SERIAL TRUE SKIP_RETURN_CODE 77 LABELS e2e)
 add_test(NAME e2e.chromium COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/chromium/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 1200
                      LABELS e2e)
