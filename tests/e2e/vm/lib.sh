@@ -38,7 +38,8 @@ summary() {
 
 kv() { awk -v k="$1" '{ for (i = 1; i <= NF; i++) { split($i, a, "="); if (a[1] == k) v = a[2] } } END { print v }' "$2"; }
 num_ge() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a != "" && a + 0 >= b + 0) }'; }
-num_lt() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a != "" && a + 0 < b + 0) }'; }
+# A < B, both numbers: "none" (nothing measured) or an empty value is not less than anything.
+num_lt() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a ~ /^-?[0-9]+(\.[0-9]+)?$/ && a + 0 < b + 0) }'; }
 max_of() { awk -v a="$1" -v b="$2" 'BEGIN { print (a + 0 > b + 0) ? a : b }'; }
 grep_fmt() {  # FILE W H FOURCC: v4l2-ctl's format listing shows that size and format
   grep -Eq "Width/Height *: $2/$3" "$1" && grep -Eq "Pixel Format *: '$4'" "$1"
