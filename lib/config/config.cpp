@@ -13,6 +13,8 @@
 #include <functional>
 #include <limits>
 #include <system_error>
+#include <type_traits>
+#include <utility>
 
 // Debian's toml++ is a shared library built with exceptions (only the toml::ex ABI is
 // exported), so TOML_EXCEPTIONS=0 cannot be used with it: parse_error is caught right at the
@@ -329,24 +331,36 @@ Field mode_field(std::string_view table, std::string_view key, Ref ref, const Mo
   return f;
 }
 
-Field output_format_field() {
-  const std::vector<std::string_view> choices = format_names(kOutputFormats, false);
-  const auto check = one_of("format", choices, "yuyv");
-  Field f{"output", "format", {}, {}, Kind::kString, choices};
-  f.check = [=](const Config& c) -> Issue {
-    for (PixelFormat ok : kOutputFormats) {
-      if (c.output.format == ok) return std::nullopt;
+// A pixel-format key whose values are \p formats, plus "auto" (unset: the device's own
+// choice) where \p ref is an optional.
+template <typename Ref, std::size_t N>
+Field pixel_format_field(std::string_view table, Ref ref, const PixelFormat (&formats)[N]) {
+  using Value = std::remove_cvref_t<decltype(ref(std::declval<Config&>()))>;
+  constexpr bool kWithAuto = !std::is_same_v<Value, PixelFormat>;
+  const std::vector<std::string_view> choices = format_names(formats, kWithAuto);
+  const auto name_of = [](const Value& v) -> std::string {
+    if constexpr (kWithAuto) {
+      return v ? to_string(*v) : "auto";
+    } else {
+      return to_string(v);
     }
-    return check(to_string(c.output.format));
   };
+  const std::string def = name_of(ref(defaults()));
+  const auto check = one_of("format", choices, def);
+  Field f{table, "format", {}, {}, Kind::kString, choices};
+  f.check = [=](const Config& c) -> Issue { return check(name_of(ref(c))); };
   f.assign = [=](const toml::node& n, Config& c) -> Issue {
     if (!n.is_string()) {
       return "expected a string, got " + describe(n) +
-             "; put the value in double quotes, e.g. format = \"yuyv\"";
+             "; put the value in double quotes, e.g. format = " + toml_string(def);
     }
     const std::string v = *n.value<std::string>();
     if (auto issue = check(v)) return issue;
-    c.output.format = parse_pixel_format(v).value_or(PixelFormat::kYuyv);  // checked above
+    if constexpr (kWithAuto) {
+      ref(c) = v == "auto" ? std::nullopt : parse_pixel_format(v);  // checked above
+    } else {
+      ref(c) = *parse_pixel_format(v);  // checked above
+    }
     return std::nullopt;
   };
   return f;
@@ -435,8 +449,7 @@ const std::vector<Field>& schema() {
     f.push_back(int_field("camera", "width", camera(&C::Camera::width), kCaptureSize));
     f.push_back(int_field("camera", "height", camera(&C::Camera::height), kCaptureSize));
     f.push_back(number_field("camera", "fps", camera(&C::Camera::fps), kFpsRange));
-    f.push_back(enum_field("camera", "format", camera(&C::Camera::format),
-                           format_names(kCaptureFormats, true)));
+    f.push_back(pixel_format_field("camera", camera(&C::Camera::format), kCaptureFormats));
     f.push_back(number_field("camera", "stall_timeout", camera(&C::Camera::stall_timeout),
                              NumberRule{0, 60, true}));
     f.push_back(number_field("camera", "reopen_interval", camera(&C::Camera::reopen_interval),
@@ -446,7 +459,7 @@ const std::vector<Field>& schema() {
     f.push_back(int_field("output", "width", output(&C::Output::width), kOutputWidth));
     f.push_back(int_field("output", "height", output(&C::Output::height), kOutputHeight));
     f.push_back(int_field("output", "fps", output(&C::Output::fps), kFps));
-    f.push_back(output_format_field());
+    f.push_back(pixel_format_field("output", output(&C::Output::format), kOutputFormats));
 
     f.push_back(string_field("avatar", "name", member(&C::avatar, &C::Avatar::name),
                              check_avatar_name));

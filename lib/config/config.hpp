@@ -22,7 +22,9 @@ struct Config {
     int width = 640;              ///< [camera] width: requested capture width
     int height = 480;             ///< [camera] height
     double fps = 30;              ///< [camera] fps
-    std::string format = "auto";  ///< [camera] format: auto | yuyv | mjpeg | nv12
+    /// [camera] format: auto (unset: the first of kCaptureFormats the camera offers) | yuyv |
+    /// mjpeg | nv12 | i420
+    std::optional<PixelFormat> format;
     double stall_timeout = 1.0;   ///< [camera] stall_timeout: seconds without a frame = stalled
     double reopen_interval = 1.0; ///< [camera] reopen_interval: seconds between reopen tries
 

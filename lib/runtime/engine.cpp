@@ -26,11 +26,6 @@ constexpr auto kCaptureTimeout = 100ms;   // how often capture wakes to check st
 constexpr auto kProcessTimeout = 50ms;
 constexpr int kRestartAfterStalls = 3;    // a stall this many stall_timeouts long reopens
 
-std::optional<PixelFormat> capture_format(const std::string& name) {
-  if (name == "auto") return std::nullopt;
-  return parse_pixel_format(name);
-}
-
 }  // namespace
 
 Engine::Engine(Options options) : options_(std::move(options)), clock_(*options_.clock) {}
@@ -76,7 +71,7 @@ Result<std::unique_ptr<Engine>> Engine::create(Options options) {
   const io::OutputFormat output{c.output.width, c.output.height, c.output.fps, c.output.format};
   Endpoints endpoints;
   io::CaptureRequest request{c.camera.width, c.camera.height, c.camera.fps,
-                             capture_format(c.camera.format)};
+                             c.camera.format};
   io::ReplayOptions replay;
   replay.realtime = true;  // in the daemon a recording stands in for a camera
   // A camera given by path that is not plugged in yet is waited for, and that is said

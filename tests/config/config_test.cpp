@@ -152,6 +152,21 @@ TEST(Config, EveryChoiceOfAnEnumKeyIsParsedAndDocumented) {
   EXPECT_NE(std::find(capture.begin(), capture.end(), "i420"), capture.end());
 }
 
+// camera.format is typed: "auto" is no format (the camera's own choice), every other name
+// is the decoded format, and a value set back to "auto" clears it again.
+TEST(Config, CameraFormatAutoIsNoFormat) {
+  Config c;
+  EXPECT_EQ(c.camera.format, std::nullopt);
+  ASSERT_TRUE(set_value(c, "camera.format", "i420").ok());
+  EXPECT_EQ(c.camera.format, PixelFormat::kI420);
+  ASSERT_TRUE(set_value(c, "camera.format", "auto").ok());
+  EXPECT_EQ(c.camera.format, std::nullopt);
+  const auto bad = set_value(c, "camera.format", "h264");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(c.camera.format, std::nullopt) << "a refused value leaves the old one";
+  ASSERT_FALSE(set_value(c, "output.format", "auto").ok()) << "an output has one format";
+}
+
 TEST(Config, DocsDescribeEveryKey) {
   const std::string docs = read_text(test::source_dir() / "docs/config.md");
   for (const std::string& key : config_keys()) {
@@ -191,7 +206,7 @@ socket = "/run/user/1000/g.sock"
   EXPECT_EQ(r->camera.source, "v4l2:/dev/video2");
   EXPECT_EQ(r->camera.width, 1280);
   EXPECT_DOUBLE_EQ(r->camera.fps, 29.97);
-  EXPECT_EQ(r->camera.format, "mjpeg");
+  EXPECT_EQ(r->camera.format, PixelFormat::kMjpeg);
   EXPECT_EQ(r->output.sinks, (std::vector<std::string>{"v4l2:/dev/video10", "y4m:/tmp/out.y4m"}));
   EXPECT_EQ(r->output.height, 360);
   EXPECT_EQ(r->output.fps, 15);
