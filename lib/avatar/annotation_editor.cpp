@@ -6,6 +6,8 @@
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
+
 namespace guise::avatar {
 namespace {
 
@@ -383,6 +385,13 @@ cv::Mat Editor::render() const {
     }
   }
   return out;
+}
+
+Result<void> EditorOptions::validate() const {
+  return OptionCheck("annotation editor options")
+      .require(!target.empty(), "target is empty: name the package folder that 's' saves to")
+      .above_up_to("pick_radius_px", pick_radius_px, 0, 200)
+      .result();
 }
 
 }  // namespace guise::avatar

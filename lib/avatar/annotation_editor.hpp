@@ -6,6 +6,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "core/result.hpp"
 #include "avatar/annotation.hpp"
 
 namespace guise::avatar {
@@ -29,6 +30,8 @@ struct EditorOptions {
   std::filesystem::path target;  ///< package folder that 's' saves to
   bool force = false;            ///< replace an existing package at \c target
   float pick_radius_px = 10.f;   ///< how near (screen pixels) a click must be to a point
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief The behaviour of `guisectl annotate`'s window, without the window: mouse and key

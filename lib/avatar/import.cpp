@@ -11,6 +11,7 @@
 
 #include "avatar/annotation.hpp"
 #include "avatar/package.hpp"
+#include "core/option_check.hpp"
 #include "track/detector.hpp"
 
 namespace guise::avatar {
@@ -85,6 +86,7 @@ int count_faces(const cv::Mat& bgr, const ImportOptions& options) {
 
 Result<Avatar> annotate_image(const cv::Mat& bgr, const ImportOptions& o,
                               const track::Aligner& aligner, const std::string& origin) {
+  if (auto ok = o.validate(); !ok) return ok.error();
   if (bgr.empty() || bgr.type() != CV_8UC3) {
     return make_error(Errc::kInvalidArgument, fmt::format("{}: not an 8-bit colour image", origin));
   }
@@ -180,6 +182,18 @@ Result<Avatar> import_avatar(const std::filesystem::path& image_path, const Impo
   auto bgr = read_photo(image_path);
   if (!bgr) return bgr.error();
   return import_photo(*bgr, image_path, options, aligner);
+}
+
+Result<void> ImportOptions::validate() const {
+  return OptionCheck("import options")
+      .at_least("face_index", face_index, -1)
+      .in_range("pad_fraction", pad_fraction, 0, 2)
+      .in_range("min_face_px", min_face_px, 16, 4096)
+      .in_range("min_canvas_px", min_canvas_px, 64, 16384)
+      .in_range("max_canvas_px", max_canvas_px, min_canvas_px, 16384)
+      .in_range("max_search_px", max_search_px, 64, 16384)
+      .nested(matte.validate())
+      .result();
 }
 
 }  // namespace guise::avatar

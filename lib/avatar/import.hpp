@@ -31,6 +31,8 @@ struct ImportOptions {
   int max_search_px = 3200;
   /// How import_avatar() computes the photo's foreground matte (compute_matte()).
   MatteOptions matte;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Annotates a human-like face in \p bgr with the tracker's detector and 68-point

@@ -16,6 +16,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "core/option_check.hpp"
+
 namespace guise::io {
 namespace {
 
@@ -234,16 +236,14 @@ Result<std::unique_ptr<Source>> open_replay_source(const Spec& spec, ReplayOptio
                                     "stall_at, stall_for, stall_every", spec.str(), key));
     }
   }
-  if (*stall_every < 0) {
-    return make_error(Errc::kInvalidArgument,
-                      fmt::format("'{}': stall_every must be 0 (once) or a number of frames",
-                                  spec.str()));
-  }
   options.loop = *loop;
   options.realtime = *realtime;
   options.stall_at = *stall_at;
   options.stall_for_ms = *stall_for;
   options.stall_every = *stall_every;
+  if (auto ok = options.validate(); !ok) {
+    return make_error(ok.error().code, fmt::format("'{}': {}", spec.str(), ok.error().message));
+  }
 
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
@@ -283,6 +283,14 @@ Result<std::unique_ptr<Source>> open_replay_source(const Spec& spec, ReplayOptio
   }
   return std::unique_ptr<Source>(
       std::make_unique<ReplaySource>(std::move(decoder), std::move(first), fps, path, options));
+}
+
+Result<void> ReplayOptions::validate() const {
+  return OptionCheck("replay options")
+      .at_least("stall_at", stall_at, 0)
+      .at_least("stall_for", stall_for_ms, 0)
+      .at_least("stall_every", stall_every, 0)
+      .result();
 }
 
 }  // namespace guise::io

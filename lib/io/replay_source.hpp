@@ -19,6 +19,8 @@ struct ReplayOptions {
   /// stall_every=N: the stall repeats every N frames after frame stall_at (a camera that
   /// stalls again and again, for soak runs). 0 = once.
   long stall_every = 0;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Opens a recording as a camera stand-in: a video file (decoded by FFmpeg), a y4m

@@ -19,15 +19,6 @@ constexpr std::size_t kOutputPoolSize = 4;
 // Eye openness relative to the user's neutral is clamped to this (wide-eyed surprise).
 constexpr float kMaxRelativeOpenness = 1.4f;
 
-Result<void> check_smoothing(float min_cutoff_hz, float beta) {
-  if (!(min_cutoff_hz > 0.f && min_cutoff_hz <= 1000.f) || !(beta >= 0.f && beta <= 1000.f)) {
-    return make_error(Errc::kInvalidArgument,
-                      fmt::format("smoothing {} Hz / beta {}: the cutoff must be in (0, 1000] Hz "
-                                  "and beta in [0, 1000]", min_cutoff_hz, beta));
-  }
-  return {};
-}
-
 // The synthesised pupil stays this far (eye-frame units) from the eye's centre: beyond it
 // the iris would be clipped away by the lids.
 constexpr float kMaxGazeX = 0.35f, kMaxGazeY = 0.2f;
@@ -121,23 +112,20 @@ Result<std::unique_ptr<Pipeline>> Pipeline::create(const Settings& settings) {
                       fmt::format("output size {}x{}: width and height must be even and >= 16",
                                   settings.output.width, settings.output.height));
   }
-  if (auto r = check_smoothing(settings.smoothing_hz, settings.smoothing_beta); !r) return r.error();
-  if (!(settings.switch_area_ratio >= 1.f) || settings.switch_checks < 1) {
-    return make_error(Errc::kInvalidArgument,
-                      fmt::format("switch area ratio {} / checks {}: the ratio must be >= 1 and "
-                                  "the checks >= 1", settings.switch_area_ratio, settings.switch_checks));
-  }
-  // The avatar first: a bad one is refused before the models load and the renderer starts.
-  auto first = avatar::load_avatar(settings.avatar, settings.avatar_dir);
-  if (!first) return first.error();
   track::TrackerOptions tracker_options;
   tracker_options.point_smoothing.face.min_cutoff_hz = settings.smoothing_hz;
   tracker_options.point_smoothing.face.beta = settings.smoothing_beta;
   tracker_options.face_choice.switch_area_ratio = settings.switch_area_ratio;
   tracker_options.face_choice.switch_checks = settings.switch_checks;
+  // Every option is checked, then the avatar: a bad one is refused before the models load
+  // and the renderer starts.
+  if (auto ok = tracker_options.validate(); !ok) return ok.error();
+  const transfer::TransferOptions topts = transfer_options(settings);
+  if (auto ok = topts.validate(); !ok) return ok.error();
+  auto first = avatar::load_avatar(settings.avatar, settings.avatar_dir);
+  if (!first) return first.error();
   auto tracker = track::Tracker::create(tracker_options);
   if (!tracker) return tracker.error();
-  const transfer::TransferOptions topts = transfer_options(settings);
   auto transfer = transfer::Transfer::create({}, topts);
   if (!transfer) return transfer.error();
   render::RenderOptions ropts;
@@ -213,11 +201,10 @@ void Pipeline::set_background(const render::Background& background) {
 }
 
 Result<void> Pipeline::set_smoothing(float min_cutoff_hz, float beta) {
-  if (auto r = check_smoothing(min_cutoff_hz, beta); !r) return r;
   track::LandmarkSmoothingOptions o = tracker_.options().point_smoothing;
   o.face.min_cutoff_hz = min_cutoff_hz;
   o.face.beta = beta;
-  tracker_.set_point_smoothing(o);
+  if (auto r = tracker_.set_point_smoothing(o); !r) return r;
   settings_.smoothing_hz = min_cutoff_hz;
   settings_.smoothing_beta = beta;
   return {};

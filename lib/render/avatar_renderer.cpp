@@ -9,6 +9,7 @@
 #include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
 #include "core/pixel_format.hpp"
 #include "render/access.hpp"
 #include "render/gles_warper.hpp"
@@ -163,13 +164,8 @@ Result<cv::Mat> to_bgr8(const cv::Mat& image, const cv::Scalar& background, std:
 }
 
 Result<std::unique_ptr<AvatarRenderer>> AvatarRenderer::create(const RenderOptions& options) {
+  if (auto ok = options.validate(); !ok) return ok.error();
   const cv::Size o = options.output;
-  if (o.width < kMinOutputSide || o.height < kMinOutputSide || o.width > kMaxOutputSide ||
-      o.height > kMaxOutputSide) {
-    return make_error(Errc::kInvalidArgument,
-                      fmt::format("render size {}x{} is outside {}..{} per side", o.width, o.height,
-                                  kMinOutputSide, kMaxOutputSide));
-  }
   std::unique_ptr<AvatarRenderer> r(new AvatarRenderer(options));
   if (options.backend != Backend::kCpu) {
     auto gles = GlesWarper::create(o, options.backend == Backend::kAuto);
@@ -493,6 +489,21 @@ void AvatarRenderer::convert_yuyv(const RenderedFrame& frame, std::span<std::uin
     }
   }
   convert_part(bgr, r, d, yuyv_scratch_);
+}
+
+Result<void> RenderOptions::validate() const {
+  return OptionCheck("render options")
+      .require(output.width >= kMinOutputSide && output.height >= kMinOutputSide &&
+                   output.width <= kMaxOutputSide && output.height <= kMaxOutputSide,
+               fmt::format("render size {}x{} is outside {}..{} per side", output.width,
+                           output.height, kMinOutputSide, kMaxOutputSide))
+      .require(mode_name(kFramings, framing).size() > 0, "framing holds no valid value")
+      .require(mode_name(kMouthModes, mouth).size() > 0, "mouth holds no valid value")
+      .in_range("max_image_side", max_image_side, kMinImageSide, 65536)
+      .in_range("texture_weight", texture_weight, 0, 1)
+      .nested(oral.validate())
+      .nested(gaze.validate())
+      .result();
 }
 
 }  // namespace guise::render

@@ -76,13 +76,15 @@ struct RenderOptions {
   /// lips' colour at this colour's brightness; this colour itself (BGR) when the lips
   /// cannot be sampled either.
   cv::Scalar mouth_colour{40, 30, 75};
-  /// Avatar images larger than this (either side) are refused; smaller than kMinImage too.
+  /// Avatar images larger than this (either side) are refused; smaller than 16 px too.
   int max_image_side = 16384;
   /// The expression texture basis (§VI-A); null renders without it.
   std::shared_ptr<const TextureBasis> texture;
   /// Strength of the texture basis, 0..1 (config render.texture_weight); 0 switches it off.
   float texture_weight = 1.f;
   YuyvConversion yuyv = YuyvConversion::kAuto;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief The avatar renderer (§VI): the framed avatar image, piecewise-affine warped to

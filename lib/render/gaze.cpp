@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
+#include "core/option_check.hpp"
 #include "render/raster.hpp"
 
 namespace guise::render {
@@ -275,6 +276,13 @@ void GazeSynth::paint(cv::Mat& out, const avatar::Landmarks& target,
       }
     }
   }
+}
+
+Result<void> GazeOptions::validate() const {
+  return OptionCheck("gaze options")
+      .above_up_to("iris_radius", iris_radius, 0, 1)
+      .in_range("closed_shade", closed_shade, 0, 1)
+      .result();
 }
 
 }  // namespace guise::render

@@ -3,6 +3,7 @@
 #include <array>
 #include <opencv2/core.hpp>
 
+#include "core/result.hpp"
 #include "avatar/avatar.hpp"
 
 namespace guise::render {
@@ -23,6 +24,8 @@ struct GazeOptions {
   cv::Scalar iris_colour{40, 55, 85};  ///< BGR (dark brown), for avatars without pupils
   float iris_radius = 0.21f;           ///< x corner distance, for avatars without pupils
   float closed_shade = 0.55f;          ///< brightness of iris and sclera when the lids close
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief The avatar's eyes in the framed (output) frame: the iris sprites and the sclera

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
 #include "render/access.hpp"
 #include "render/raster.hpp"
 
@@ -222,6 +223,14 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
       }
     }
   }
+}
+
+Result<void> OralCavityOptions::validate() const {
+  return OptionCheck("mouth interior options")
+      .in_range("min_confidence", min_confidence, 0, 1)
+      .at_least("min_area_px", min_area_px, 0)
+      .in_range("feather", feather, 0, 0.5)
+      .result();
 }
 
 }  // namespace guise::render

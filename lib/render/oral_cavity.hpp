@@ -23,6 +23,8 @@ struct OralCavityOptions {
   /// (at least 1.5 px), so the lips seem to close over it; 0: a hard edge (the renderer
   /// uses 0 for drawings, whose style it is, and this for photos).
   float feather = 0.08f;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Scratch images of the mouth compositing; grow-only, so steady state allocates

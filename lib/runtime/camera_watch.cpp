@@ -1,5 +1,7 @@
 #include "runtime/camera_watch.hpp"
 
+#include "core/option_check.hpp"
+
 namespace guise::runtime {
 
 CameraWatch::CameraWatch(Options options, TimestampNs now, bool absent)
@@ -39,5 +41,13 @@ void CameraWatch::reopened(TimestampNs now) {
 }
 
 void CameraWatch::reopen_failed(TimestampNs now) { reopen_at_ = now + options_.reopen_ns; }
+
+Result<void> CameraWatch::Options::validate() const {
+  return OptionCheck("camera watch options")
+      .above("stall_ns", stall_ns, 0)
+      .at_least("reopen_ns", reopen_ns, 0)
+      .at_least("restart_after_stalls", restart_after_stalls, 1)
+      .result();
+}
 
 }  // namespace guise::runtime

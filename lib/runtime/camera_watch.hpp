@@ -1,6 +1,7 @@
 #pragma once
 
 #include "core/clock.hpp"
+#include "core/result.hpp"
 
 namespace guise::runtime {
 
@@ -23,6 +24,8 @@ class CameraWatch {
     TimestampNs stall_ns = 2'000'000'000;   ///< camera.stall_timeout
     TimestampNs reopen_ns = 1'000'000'000;  ///< camera.reopen_interval
     int restart_after_stalls = 3;
+    /// \brief What is wrong with these options (the first problem found), or nothing.
+    Result<void> validate() const;
   };
   /// \brief What the capture thread does next.
   enum class Step {

@@ -9,6 +9,7 @@
 #include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
+#include "core/option_check.hpp"
 #include "io/open.hpp"
 #include "io/spec.hpp"
 #include "io/y4m_sink.hpp"
@@ -26,6 +27,12 @@ constexpr auto kCaptureTimeout = 100ms;   // how often capture wakes to check st
 constexpr auto kProcessTimeout = 50ms;
 constexpr int kRestartAfterStalls = 3;    // a stall this many stall_timeouts long reopens
 
+// The capture thread's stall and reopen policy, from the config's camera settings.
+CameraWatch::Options watch_options(const config::Config::Camera& cam) {
+  return {static_cast<TimestampNs>(cam.stall_timeout * kNsPerSec),
+          static_cast<TimestampNs>(cam.reopen_interval * kNsPerSec), kRestartAfterStalls};
+}
+
 }  // namespace
 
 Engine::Engine(Options options) : options_(std::move(options)), clock_(*options_.clock) {}
@@ -36,6 +43,8 @@ Engine::~Engine() {
 }
 
 Result<std::unique_ptr<Engine>> Engine::make(Options options) {
+  if (auto ok = options.validate(); !ok) return ok.error();
+  if (auto ok = watch_options(options.config.camera).validate(); !ok) return ok.error();
   std::unique_ptr<Engine> e(new Engine(std::move(options)));
   auto settings = pipeline_settings(e->options_.config);
   if (!settings) return settings.error();
@@ -152,10 +161,7 @@ void Engine::set_camera_ok(bool ok, const std::string& why) {
 
 void Engine::capture_loop() {
   const config::Config::Camera& cam = options_.config.camera;
-  CameraWatch watch({static_cast<TimestampNs>(cam.stall_timeout * kNsPerSec),
-                     static_cast<TimestampNs>(cam.reopen_interval * kNsPerSec),
-                     kRestartAfterStalls},
-                    clock_.now());
+  CameraWatch watch(watch_options(cam), clock_.now());
   std::string last_reopen_error = waiting_for_;  // create() said that one already
   while (!stop_.load()) {
     const CameraWatch::Step step = watch.next(clock_.now());
@@ -674,6 +680,13 @@ nlohmann::json Engine::stats_json() const {
       {"latency_ms", static_cast<double>(last_latency_ns_.load()) / 1e6},
       {"uptime_s", static_cast<double>(clock_.now() - started_ns_.load()) / kNsPerSec},
   };
+}
+
+Result<void> Engine::Options::validate() const {
+  return OptionCheck("engine options")
+      .require(clock != nullptr, "clock is null: pass a clock, or leave the system clock")
+      .nested(config::validate(config))
+      .result();
 }
 
 }  // namespace guise::runtime

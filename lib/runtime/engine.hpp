@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/result.hpp"
 #include "config/config.hpp"
 #include "core/frame.hpp"
 #include "io/devices.hpp"
@@ -59,6 +60,8 @@ class Engine {
     std::uint64_t frame_limit = 0;   ///< stop after this many output frames; 0 = run
     /// Every time the engine reads or waits for; a test passes one of its own.
     const Clock* clock = &system_clock();
+    /// \brief What is wrong with these options (the first problem found), or nothing.
+    Result<void> validate() const;
   };
 
   /// \brief What create() opens from the specs; a test hands in its own.

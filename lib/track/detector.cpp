@@ -6,6 +6,7 @@
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
 #include "track/dlib_view.hpp"
 
 namespace guise::track {
@@ -81,6 +82,14 @@ std::vector<cv::Rect> Detector::detect_at(const cv::Mat& gray, double k) {
   std::stable_sort(out.begin(), out.end(),
                    [](const cv::Rect& a, const cv::Rect& b) { return a.area() > b.area(); });
   return out;
+}
+
+Result<void> DetectorOptions::validate() const {
+  return OptionCheck("detector options")
+      .above_up_to("min_face_fraction", min_face_fraction, 0, 1)
+      .in_range("hog_window_px", hog_window_px, 16, 1024)
+      .in_range("threshold", threshold, -10, 10)
+      .result();
 }
 
 }  // namespace guise::track

@@ -6,6 +6,8 @@
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
 
+#include "core/result.hpp"
+
 namespace guise::track {
 
 /// \brief Options of the HOG face detector.
@@ -22,6 +24,8 @@ struct DetectorOptions {
   bool fallback_full_resolution = false;
   /// Detections scoring below this are dropped (dlib's adjust_threshold).
   double threshold = 0.0;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief dlib's frontal HOG face detector on a resized gray copy.

@@ -5,6 +5,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
+
 namespace guise::track {
 
 namespace {
@@ -92,6 +94,20 @@ std::vector<FaceCandidate> score_faces(const cv::Mat& gray, std::span<const cv::
   std::stable_sort(out.begin(), out.end(),
                    [](const FaceCandidate& a, const FaceCandidate& b) { return a.score > b.score; });
   return out;
+}
+
+Result<void> FaceChoiceOptions::validate() const {
+  return OptionCheck("face choice options")
+      .in_range("sharpness_weight", sharpness_weight, 0, 100)
+      .in_range("centrality_weight", centrality_weight, 0, 100)
+      .in_range("position_weight", position_weight, 0, 100)
+      .in_range("size_weight", size_weight, 0, 100)
+      .in_range("appearance_weight", appearance_weight, 0, 100)
+      .in_range("hold_s", hold_s, 0, 60)
+      .at_least("switch_area_ratio", switch_area_ratio, 1)
+      .in_range("switch_checks", switch_checks, 1, 1000)
+      .above_up_to("switch_interval_s", switch_interval_s, 0, 60)
+      .result();
 }
 
 }  // namespace guise::track

@@ -7,6 +7,8 @@
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
 
+#include "core/result.hpp"
+
 namespace guise::track {
 
 /// \brief How the tracker decides which detected face is the user's (docs/tracking.md,
@@ -34,6 +36,8 @@ struct FaceChoiceOptions {
   float switch_area_ratio = 1.5f;
   int switch_checks = 2;
   float switch_interval_s = 0.5f;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief What the tracker remembers of the user's face once it is lost.

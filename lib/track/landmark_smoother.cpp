@@ -1,5 +1,7 @@
 #include "track/landmark_smoother.hpp"
 
+#include "core/option_check.hpp"
+
 namespace guise::track {
 namespace {
 
@@ -60,6 +62,13 @@ Shape2D LandmarkSmoother::filter(const Shape2D& raw, float dt_s, float eye_dista
     filter_group(lips_, kLipPoints, raw, dt_s, eye_distance, out);
   }
   return out;
+}
+
+Result<void> LandmarkSmoothingOptions::validate() const {
+  return OptionCheck("landmark smoothing options")
+      .nested(face.validate("landmark smoothing options (face)"))
+      .in_range("expression_d_cutoff_hz", expression_d_cutoff_hz, 0, 1000)
+      .result();
 }
 
 }  // namespace guise::track

@@ -2,6 +2,7 @@
 
 #include <array>
 
+#include "core/result.hpp"
 #include "track/face_state.hpp"
 #include "track/one_euro.hpp"
 
@@ -17,6 +18,8 @@ struct LandmarkSmoothingOptions {
   /// cutoff, which the whole face's RMS speed barely notices (8 of 136 coordinates move
   /// in a blink). Their min cutoff and beta are face's. 0: no groups.
   float expression_d_cutoff_hz = 8.0f;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief One-Euro smoothing of the 68 landmarks: the whole face at one rate, then the

@@ -5,6 +5,9 @@
 
 #include <Eigen/Core>
 
+#include "core/option_check.hpp"
+#include "core/result.hpp"
+
 namespace guise::track {
 
 /// \brief One-Euro filter parameters (Casiez et al. 2012): the cutoff rises with speed,
@@ -13,6 +16,15 @@ struct OneEuroOptions {
   float min_cutoff_hz = 1.0f;  ///< cutoff at rest
   float beta = 8.0f;           ///< cutoff gain per unit of speed (units/s, see speed_scale)
   float d_cutoff_hz = 1.0f;    ///< cutoff of the speed estimate
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  /// Beyond 1000 Hz the filter no longer smooths anything at camera rates.
+  Result<void> validate(std::string_view what = "smoothing options") const {
+    return OptionCheck(what)
+        .above_up_to("min_cutoff_hz", min_cutoff_hz, 0, 1000)
+        .in_range("beta", beta, 0, 1000)
+        .above_up_to("d_cutoff_hz", d_cutoff_hz, 0, 1000)
+        .result();
+  }
 };
 
 /// \brief One-Euro filter over a fixed-size vector with one shared cutoff, driven by the

@@ -5,6 +5,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
+
 namespace guise::track {
 
 namespace {
@@ -95,6 +97,16 @@ ReinitResult Reinitializer::search(const cv::Mat& gray, float motion_px) {
                           static_cast<float>(fwin.y) + fy / fs - box_.y);
   res.score = static_cast<float>(best);
   return res;
+}
+
+Result<void> ReinitOptions::validate() const {
+  return OptionCheck("re-initialisation options")
+      .in_range("template_px", template_px, 8, 256)
+      .above("min_radius", min_radius, 0)
+      .at_least("motion_gain", motion_gain, 0)
+      .in_range("max_radius", max_radius, min_radius, 10)
+      .in_range("fine_radius_px", fine_radius_px, 0, 32)
+      .result();
 }
 
 }  // namespace guise::track

@@ -3,6 +3,8 @@
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
 
+#include "core/result.hpp"
+
 namespace guise::track {
 
 /// \brief Options of the NCC re-initialisation (§IV-B).
@@ -12,6 +14,8 @@ struct ReinitOptions {
   float motion_gain = 2.0f;      ///< radius grows by this times the recent per-frame motion
   float max_radius = 1.2f;       ///< search radius ceiling, fraction of the face box side
   int fine_radius_px = 3;        ///< refinement window at the fine level, template pixels
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Where the face moved: the translation that best matches the last face

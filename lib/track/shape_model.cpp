@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "core/model_text.hpp"
+#include "core/option_check.hpp"
 #include "track/pts.hpp"
 
 namespace guise::track {
@@ -337,6 +338,14 @@ ShapeFit fit_shape_model(const ShapeModel& model, const Shape2D& points,
   euler_from_rotation(fit.rotation, fit.pose.yaw_deg, fit.pose.pitch_deg, fit.pose.roll_deg);
   fit.rms_px = static_cast<float>(rms);
   return fit;
+}
+
+Result<void> ShapeFitOptions::validate() const {
+  return OptionCheck("shape fit options")
+      .in_range("iterations", iterations, 1, 100)
+      .at_least("shape_prior_mm2", shape_prior_mm2, 0)
+      .above("min_sigma_mm", min_sigma_mm, 0)
+      .result();
 }
 
 }  // namespace guise::track

@@ -47,6 +47,8 @@ struct ShapeFitOptions {
   float shape_prior_mm2 = 10.f;
   /// Lower bound of the robust scale, in model millimetres.
   float min_sigma_mm = 0.5f;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Result of fitting the model to 2D points.

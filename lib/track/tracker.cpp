@@ -7,6 +7,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/option_check.hpp"
 #include "track/pupils.hpp"
 
 namespace guise::track {
@@ -56,6 +57,7 @@ Tracker::Tracker(TrackerOptions options, std::shared_ptr<const Aligner> aligner,
       gaze_filter_(options_.gaze_smoothing) {}
 
 Result<Tracker> Tracker::create(const TrackerOptions& options) {
+  if (auto ok = options.validate(); !ok) return ok.error();
   auto aligner = Aligner::load(options.predictor_path);
   if (!aligner) return aligner.error();
   const auto dir = options.model_dir.empty() ? default_model_dir() : options.model_dir;
@@ -391,6 +393,25 @@ FaceState Tracker::finish(const cv::Mat& gray, const Shape2D& raw, TrackSource s
   s.mouth_openness = mouth_openness(pts);
   s.ok = true;
   return s;
+}
+
+Result<void> TrackerOptions::validate() const {
+  return OptionCheck("tracker options")
+      .nested(detector.validate())
+      .nested(face_choice.validate())
+      .nested(reinit.validate())
+      .nested(shape_fit.validate())
+      .nested(point_smoothing.validate())
+      .nested(gaze_smoothing.validate("gaze smoothing options"))
+      .in_range("min_ncc", min_ncc, -1, 1)
+      .above("min_eye_distance_px", min_eye_distance_px, 0)
+      .in_range("max_outside_fraction", max_outside_fraction, 0, 1)
+      .at_least("max_scale_jump", max_scale_jump, 1)
+      .at_least("second_pass_shift", second_pass_shift, 0)
+      .above_up_to("frame_interval_s", frame_interval_s, 0, 10)
+      .in_range("scene_cut_ncc", scene_cut_ncc, 0, 1)
+      .in_range("scene_cut_keep_ncc", scene_cut_keep_ncc, -1, 1)
+      .result();
 }
 
 }  // namespace guise::track

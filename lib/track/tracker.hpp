@@ -57,6 +57,8 @@ struct TrackerOptions {
   /// On such a change the track is kept only if the face's NCC search still peaks at
   /// this or more (a person or object passing by changes the image, not the face).
   float scene_cut_keep_ncc = 0.7f;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief The face tracker of §IV: NCC re-initialisation, 68-point alignment, robust
@@ -105,9 +107,12 @@ class Tracker {
   bool needs_detection() const { return !tracking_; }
   /// \brief Changes the landmark smoothing live (the daemon's `set smoothing`); the
   /// filter keeps its state, so the face does not jump.
-  void set_point_smoothing(const LandmarkSmoothingOptions& o) {
+  /// Options that do not validate() are refused and the old ones kept.
+  Result<void> set_point_smoothing(const LandmarkSmoothingOptions& o) {
+    if (auto ok = o.validate(); !ok) return ok;
     options_.point_smoothing = o;
     point_filter_.set_options(o);
+    return {};
   }
   const TrackerOptions& options() const { return options_; }
   /// \brief Forgets the face (next frame needs detection).

@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 
+#include "core/option_check.hpp"
+
 namespace guise::transfer {
 
 track::Shape3D pose_normalise(const track::Shape2D& points, const track::Shape3D& model_shape,
@@ -30,6 +32,7 @@ RigidPose pose_of(const track::FaceState& state) {
 
 Result<Lifted> lift(const track::ShapeModel& model, const track::Shape2D& points,
                     const LiftOptions& options) {
+  if (auto ok = options.validate(); !ok) return ok.error();
   if (!points.allFinite()) {
     return make_error(Errc::kInvalidArgument, "lifting: landmarks contain NaN or infinity");
   }
@@ -50,6 +53,14 @@ Result<Lifted> lift(const track::ShapeModel& model, const track::Shape2D& points
   }
   l.shape = pose_normalise(points, l.fit.shape3d, l.pose);
   return l;
+}
+
+Result<void> LiftOptions::validate() const {
+  return OptionCheck("lifting options")
+      .in_range("iterations", iterations, 1, 1000)
+      .at_least("shape_prior_mm2", shape_prior_mm2, 0)
+      .above("min_sigma_mm", min_sigma_mm, 0)
+      .result();
 }
 
 }  // namespace guise::transfer

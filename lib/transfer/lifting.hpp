@@ -20,6 +20,8 @@ struct LiftOptions {
   int iterations = 40;  ///< IRLS iterations; the avatar is fitted once, so afford many
   float shape_prior_mm2 = 10.f;
   float min_sigma_mm = 0.25f;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief A 2D annotation lifted to 3D (eq. 2-3).

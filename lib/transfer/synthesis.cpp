@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "core/model_text.hpp"
+#include "core/option_check.hpp"
 #include "track/pts.hpp"
 
 namespace guise::transfer {
@@ -88,6 +89,7 @@ Result<std::vector<SubjectShapes>> read_expression_database(const std::filesyste
 
 Result<KrrSynthesis> KrrSynthesis::train(const std::vector<SubjectShapes>& subjects,
                                          const KrrOptions& options) {
+  if (auto ok = options.validate(); !ok) return ok.error();
   const int n = static_cast<int>(subjects.size());
   if (n < 3) {
     return make_error(Errc::kInvalidArgument,
@@ -260,6 +262,15 @@ Result<KrrSynthesis> KrrSynthesis::load(const std::filesystem::path& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return parse(ss.str(), path.string());
+}
+
+Result<void> KrrOptions::validate() const {
+  OptionCheck check("expression synthesis options");
+  check.require(!width_factors.empty(), "width_factors is empty: give at least one kernel width")
+      .require(!lambdas.empty(), "lambdas is empty: give at least one ridge constant");
+  for (double w : width_factors) check.above("width_factors entry", w, 0);
+  for (double l : lambdas) check.above("lambdas entry", l, 0);
+  return check.result();
 }
 
 }  // namespace guise::transfer

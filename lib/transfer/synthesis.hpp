@@ -32,6 +32,8 @@ struct KrrOptions {
   std::vector<double> width_factors = {0.25, 0.5, 1.0, 2.0, 4.0};
   /// Ridge constants tried (the kernel matrix has ones on its diagonal).
   std::vector<double> lambdas = {1e-3, 1e-2, 1e-1, 1.0};
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief M_e of eq. 8 as kernel ridge regression with a Gaussian kernel, one regressor per

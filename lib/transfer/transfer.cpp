@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "core/option_check.hpp"
 #include "track/tracker.hpp"
 
 namespace guise::transfer {
@@ -23,6 +24,7 @@ Transfer::Transfer(track::ShapeModel model, TransferOptions options)
 
 Result<Transfer> Transfer::create(const std::filesystem::path& model_dir,
                                   TransferOptions options) {
+  if (auto ok = options.validate(); !ok) return ok.error();
   const auto dir = model_dir.empty() ? track::default_model_dir() : model_dir;
   auto model = track::load_shape_model(dir / "shape_model.txt");
   if (!model) return model.error();
@@ -234,6 +236,26 @@ std::optional<UserNeutral> NeutralCapture::result() const {
   n.pose.scale = mean_pose.scale * inv;
   n.pose.t = Eigen::Vector2f(mean_pose.tx * inv, mean_pose.ty * inv);
   return n;
+}
+
+Result<void> TransferOptions::validate() const {
+  return OptionCheck("transfer options")
+      .in_range("alpha", alpha, 0, 1)
+      .in_range("translation_gain", translation_gain, 0, 1)
+      .in_range("scale_gain", scale_gain, 0, 1)
+      .in_range("residual_weight", residual_weight, 0, 1)
+      .nested(lift.validate())
+      .result();
+}
+
+Result<void> NeutralCaptureOptions::validate() const {
+  return OptionCheck("neutral capture options")
+      .above_up_to("window_s", window_s, 0, 600)
+      .at_least("min_frames", min_frames, 1)
+      .above_up_to("calm_fraction", calm_fraction, 0, 1)
+      .above("max_mouth_openness", max_mouth_openness, 0)
+      .at_least("capacity", capacity, min_frames)
+      .result();
 }
 
 }  // namespace guise::transfer

@@ -56,6 +56,8 @@ struct TransferOptions {
   LiftOptions lift;
   /// Expression synthesis M_e; null: the MPEG-4 profiles (synthesize_profile).
   std::shared_ptr<const KrrSynthesis> synthesis;
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Expression transfer of §V: lifting, generic basis, mapping R, eq. 12 and
@@ -129,6 +131,8 @@ struct NeutralCaptureOptions {
   float calm_fraction = 0.3f;  ///< the calmest fraction of the frames is averaged
   float max_mouth_openness = 0.2f;  ///< frames with the mouth open wider are skipped
   int capacity = 300;          ///< frames kept at most (preallocated)
+  /// \brief What is wrong with these options (the first problem found), or nothing.
+  Result<void> validate() const;
 };
 
 /// \brief Captures the user's neutral face from the calmest frames of the first seconds:

@@ -7,6 +7,7 @@
 
 #include "avatar/package.hpp"
 #include "support/data.hpp"
+#include "support/options.hpp"
 
 namespace guise::avatar {
 namespace {
@@ -219,6 +220,14 @@ TEST_F(EditorTest, RendersTheImagePointsAndPupilsWhereTheViewPutsThem) {
   EXPECT_TRUE(red);
   // The status line: darker than the image.
   EXPECT_LT(pic.at<cv::Vec3b>(kWindow.height - 2, kWindow.width - 2)[0], 50);
+}
+
+TEST(EditorOptions, ATargetAndAPositivePickRadiusAreNeeded) {
+  EditorOptions ok;
+  ok.target = "/tmp/avatar";
+  ASSERT_TRUE(ok.validate().ok());
+  guise::test::expect_refused(ok, [](EditorOptions& o) { o.target.clear(); }, "target");
+  guise::test::expect_refused(ok, [](EditorOptions& o) { o.pick_radius_px = 0; }, "pick_radius_px");
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include "support/data.hpp"
 #include "track/pts.hpp"
+#include "support/options.hpp"
 
 namespace guise::avatar {
 namespace {
@@ -138,6 +139,14 @@ TEST(ImportAvatar, SeveralFacesLargestFirstOrFaceK) {
   auto second = annotate_image(both, face(1), *aligner(), "two");
   ASSERT_TRUE(second.ok());
   EXPECT_LT(track::nme(second->landmarks, small.truth), kMaxNme);
+}
+
+TEST(ImportOptions, DefaultsAreValidAndEachBadFieldIsNamed) {
+  ASSERT_TRUE(ImportOptions{}.validate().ok());
+  using O = ImportOptions;
+  guise::test::expect_refused(O{}, [](O& o) { o.face_index = -2; }, "face_index");
+  guise::test::expect_refused(O{}, [](O& o) { o.max_canvas_px = o.min_canvas_px - 1; }, "max_canvas_px");
+  guise::test::expect_refused(O{}, [](O& o) { o.matte.iterations = 0; }, "iterations");
 }
 
 }  // namespace

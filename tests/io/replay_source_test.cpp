@@ -7,6 +7,7 @@
 
 #include "io/open.hpp"
 #include "support/data.hpp"
+#include "support/options.hpp"
 
 namespace guise::io {
 namespace {
@@ -156,6 +157,16 @@ TEST(ReplaySource, BadInputGivesClearErrors) {
   auto kind = open_source("webcam:/dev/video0", {});
   ASSERT_FALSE(kind.ok());
   EXPECT_NE(kind.error().message.find("unknown kind 'webcam'"), std::string::npos);
+}
+
+TEST(ReplayOptions, NegativeStallsAreRefusedWithTheSpec) {
+  ASSERT_TRUE(ReplayOptions{}.validate().ok());
+  guise::test::expect_refused(ReplayOptions{}, [](ReplayOptions& o) { o.stall_at = -1; }, "stall_at");
+  const auto r = open_source("replay:" + test::data_path("carphone.mp4").string() +
+                             "?stall_every=-2", {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("stall_every"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("?stall_every=-2"), std::string::npos) << r.error().message;
 }
 
 }  // namespace

@@ -103,7 +103,7 @@ TEST(PipelineFaceSwitch, BadSwitchSettingsAreRefused) {
   s.switch_area_ratio = 0.5f;
   auto p = Pipeline::create(s);
   ASSERT_FALSE(p.ok());
-  EXPECT_NE(p.error().message.find("switch area ratio"), std::string::npos) << p.error().message;
+  EXPECT_NE(p.error().message.find("switch_area_ratio"), std::string::npos) << p.error().message;
   s.switch_area_ratio = 1.5f;
   s.switch_checks = 0;
   EXPECT_FALSE(Pipeline::create(s).ok());

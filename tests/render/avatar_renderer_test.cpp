@@ -1,10 +1,13 @@
 #include "render/avatar_renderer.hpp"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
 
 #include "render_support.hpp"
+#include "support/options.hpp"
 
 namespace guise::render {
 namespace {
@@ -262,6 +265,24 @@ TEST(AvatarRenderer, FollowsAnAvatarReassignedInPlace) {
   in.avatar = &a;
   ASSERT_TRUE(r->render(in, nullptr, out.frame).ok());
   EXPECT_LT(test::mad(out.frame.pixels(), r->framed_avatar()), kIdentityMad);
+}
+
+TEST(RenderOptions, DefaultsAreValidAndEachBadFieldIsNamed) {
+  const RenderOptions ok;
+  ASSERT_TRUE(ok.validate().ok()) << ok.validate().error().message;
+  using O = RenderOptions;
+  guise::test::expect_refused(ok, [](O& o) { o.output = {8, 720}; }, "render size 8x720");
+  guise::test::expect_refused(ok, [](O& o) { o.texture_weight = std::nanf(""); }, "texture_weight");
+  guise::test::expect_refused(ok, [](O& o) { o.framing = static_cast<Framing>(7); }, "framing");
+  guise::test::expect_refused(ok, [](O& o) { o.oral.feather = 0.9f; }, "feather");
+  guise::test::expect_refused(ok, [](O& o) { o.oral.min_confidence = -0.1f; }, "min_confidence");
+  guise::test::expect_refused(ok, [](O& o) { o.gaze.iris_radius = 0; }, "iris_radius");
+  O bad = ok;
+  bad.backend = Backend::kCpu;
+  bad.gaze.closed_shade = 2;
+  const auto r = AvatarRenderer::create(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("closed_shade"), std::string::npos) << r.error().message;
 }
 
 }  // namespace

@@ -156,7 +156,7 @@ struct Rig {
     c.output.height = 240;
     c.output.fps = 30;
     c.avatar.name = avatar;
-    c.camera.stall_timeout = 600;  // the test's pauses between frames are no stall
+    c.camera.stall_timeout = 60;  // the most the config allows: the test's pauses are no stall
     auto src = std::make_unique<GatedSource>();
     auto rec = std::make_unique<RecordingSink>();
     source = src.get();

@@ -10,6 +10,7 @@
 #include "runtime/clock.hpp"
 #include "runtime/latest_slot.hpp"
 #include "runtime/settings.hpp"
+#include "support/options.hpp"
 
 namespace guise::runtime {
 namespace {
@@ -243,6 +244,14 @@ TEST(RuntimeSettings, EveryLiveKeyIsShownAndAnUnknownOneNamesTheLiveOnes) {
   EXPECT_EQ(bad.error().code, Errc::kNotFound);
   EXPECT_NE(bad.error().message.find("alpha, log_level, mouth"), std::string::npos)
       << bad.error().message;
+}
+
+TEST(CameraWatch, OptionsNeedAStallTimeAndAReopenCount) {
+  using O = CameraWatch::Options;
+  ASSERT_TRUE(O{}.validate().ok());
+  guise::test::expect_refused(O{}, [](O& o) { o.stall_ns = 0; }, "stall_ns");
+  guise::test::expect_refused(O{}, [](O& o) { o.reopen_ns = -1; }, "reopen_ns");
+  guise::test::expect_refused(O{}, [](O& o) { o.restart_after_stalls = 0; }, "restart_after_stalls");
 }
 
 }  // namespace

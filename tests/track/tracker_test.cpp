@@ -11,6 +11,7 @@
 
 #include "track/pts.hpp"
 #include "track_support.hpp"
+#include "support/options.hpp"
 
 namespace guise::track {
 namespace {
@@ -369,6 +370,33 @@ TEST(TrackerBadInput, SeveralFacesKeepsTheTrackedOne) {
     on_left += s.ok && s.points.col(0).mean() < 440.f;
   }
   EXPECT_EQ(on_left, 19) << "jumped to the other person";
+}
+
+// Every tracker option, nested ones included, is checked before a model is read.
+TEST(TrackerOptions, DefaultsAreValidAndEachBadFieldIsNamed) {
+  const TrackerOptions ok;
+  ASSERT_TRUE(ok.validate().ok()) << ok.validate().error().message;
+  using O = TrackerOptions;
+  guise::test::expect_refused(ok, [](O& o) { o.min_ncc = 1.5f; }, "min_ncc");
+  guise::test::expect_refused(ok, [](O& o) { o.frame_interval_s = std::nanf(""); }, "frame_interval_s");
+  guise::test::expect_refused(ok, [](O& o) { o.max_scale_jump = 0.9f; }, "max_scale_jump");
+  guise::test::expect_refused(ok, [](O& o) { o.detector.min_face_fraction = 0; }, "min_face_fraction");
+  guise::test::expect_refused(ok, [](O& o) { o.face_choice.switch_checks = 0; }, "switch_checks");
+  guise::test::expect_refused(ok, [](O& o) { o.face_choice.switch_area_ratio = 0.5f; }, "switch_area_ratio");
+  guise::test::expect_refused(ok, [](O& o) { o.reinit.max_radius = 0.1f; }, "max_radius");
+  guise::test::expect_refused(ok, [](O& o) { o.shape_fit.iterations = 0; }, "iterations");
+  guise::test::expect_refused(ok, [](O& o) { o.point_smoothing.face.min_cutoff_hz = 0; }, "min_cutoff_hz");
+  guise::test::expect_refused(ok, [](O& o) { o.point_smoothing.expression_d_cutoff_hz = -1; },
+                       "expression_d_cutoff_hz");
+  guise::test::expect_refused(ok, [](O& o) { o.gaze_smoothing.beta = 2000; }, "gaze smoothing options");
+
+  O bad = ok;
+  bad.min_ncc = std::nanf("");
+  bad.predictor_path = "/nonexistent/predictor.dat";
+  const auto t = Tracker::create(bad);
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.error().message.find("min_ncc"), std::string::npos)
+      << "the options are checked before the model is looked for: " << t.error().message;
 }
 
 }  // namespace

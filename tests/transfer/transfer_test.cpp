@@ -1,5 +1,6 @@
 #include "transfer/transfer.hpp"
 
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -7,6 +8,7 @@
 
 #include "avatar/avatar.hpp"
 #include "transfer_support.hpp"
+#include "support/options.hpp"
 
 namespace guise::transfer {
 namespace {
@@ -95,7 +97,7 @@ TEST(Transfer, FailedRegistrationKeepsThePreviousAvatar) {
   Registered r;
   const Mapping before = r.t.mapping();
   avatar::Avatar bad = cartoon();
-  bad.landmarks(3, 1) = std::numeric_limits<float>::quiet_NaN();
+  bad.landmarks(3, 1) = std::nanf("");
   auto res = r.t.register_avatar(bad);
   ASSERT_FALSE(res.ok());
   EXPECT_NE(res.error().message.find("cartoon"), std::string::npos);
@@ -192,6 +194,29 @@ TEST(NeutralCapture, AveragesTheCalmestFramesOfTheFirstSeconds) {
   EXPECT_NEAR(n->pose.scale, 2.f, 1e-4f);
   track::FaceState lost;
   EXPECT_TRUE(cap.add(lost));  // lost frames are ignored
+}
+
+TEST(TransferOptions, DefaultsAreValidAndEachBadFieldIsNamed) {
+  ASSERT_TRUE(TransferOptions{}.validate().ok());
+  ASSERT_TRUE(NeutralCaptureOptions{}.validate().ok());
+  ASSERT_TRUE(KrrOptions{}.validate().ok());
+  using O = TransferOptions;
+  guise::test::expect_refused(O{}, [](O& o) { o.alpha = -1; }, "alpha");
+  guise::test::expect_refused(O{}, [](O& o) { o.translation_gain = std::nanf(""); }, "translation_gain");
+  guise::test::expect_refused(O{}, [](O& o) { o.lift.iterations = 0; }, "iterations");
+  guise::test::expect_refused(O{}, [](O& o) { o.lift.min_sigma_mm = 0; }, "min_sigma_mm");
+  using N = NeutralCaptureOptions;
+  guise::test::expect_refused(N{}, [](N& o) { o.capacity = 3; }, "capacity");
+  guise::test::expect_refused(N{}, [](N& o) { o.calm_fraction = 0; }, "calm_fraction");
+  using K = KrrOptions;
+  guise::test::expect_refused(K{}, [](K& o) { o.lambdas.clear(); }, "lambdas");
+  guise::test::expect_refused(K{}, [](K& o) { o.width_factors.push_back(-1); }, "width_factors");
+
+  O bad;
+  bad.scale_gain = 3;
+  const auto t = Transfer::create({}, bad);
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.error().message.find("scale_gain"), std::string::npos) << t.error().message;
 }
 
 }  // namespace

@@ -338,6 +338,10 @@ int run_annotate(const AnnotateArgs& a) {
   options.target = target;
   options.force = a.force;
   options.pick_radius_px = a.pick_radius;
+  if (auto ok = options.validate(); !ok) {
+    glfwTerminate();
+    return report(ok.error());
+  }
   avatar::Editor editor(std::move(opened->annotation), options, size);
   return run_window(editor, size, "guise annotate - " + editor.annotation().avatar().name);
 }
