@@ -69,7 +69,7 @@ Features features_of(const cv::Mat& gray, const track::Shape2D& p) {
   f.gaze = 0.5f * (e0.pupil_rel.x() + (1.f - e1.pupil_rel.x()));
 
   std::vector<cv::Point> poly;
-  for (int i = 60; i < 68; ++i) poly.emplace_back(cvRound(p(i, 0)), cvRound(p(i, 1)));
+  for (int i = landmark::kInnerLips.first; i < landmark::kInnerLips.end(); ++i) poly.emplace_back(cvRound(p(i, 0)), cvRound(p(i, 1)));
   const cv::Rect r = clip(cv::boundingRect(poly), gray);
   if (r.area() > 0) {
     cv::Mat mask(r.size(), CV_8UC1, cv::Scalar(0));

@@ -34,7 +34,8 @@ bool inside(cv::Point2f p, cv::Size s) {
 
 cv::Point2f eye_centre(const Landmarks& l, int eye) {
   cv::Point2f c(0, 0);
-  for (int i = 36 + 6 * eye; i < 42 + 6 * eye; ++i) c += cv::Point2f(l(i, 0), l(i, 1));
+  const PointRange r = landmark::eye(eye);
+  for (int i = r.first; i < r.end(); ++i) c += cv::Point2f(l(i, 0), l(i, 1));
   return c * (1.f / 6.f);
 }
 
@@ -49,24 +50,21 @@ bool same_path(const fs::path& a, const fs::path& b) {
 }  // namespace
 
 PointGroup group_of(int i) {
-  if (i < 17) return PointGroup::kJaw;
-  if (i < 22) return PointGroup::kRightBrow;
-  if (i < 27) return PointGroup::kLeftBrow;
-  if (i < 36) return PointGroup::kNose;
-  if (i < 42) return PointGroup::kRightEye;
-  if (i < 48) return PointGroup::kLeftEye;
+  for (int g = 0; g + 1 < kNumPointGroups; ++g) {
+    if (group_range(static_cast<PointGroup>(g)).contains(i)) return static_cast<PointGroup>(g);
+  }
   return PointGroup::kMouth;
 }
 
-std::pair<int, int> group_range(PointGroup g) {
+PointRange group_range(PointGroup g) {
   switch (g) {
-    case PointGroup::kJaw: return {0, 17};
-    case PointGroup::kRightBrow: return {17, 22};
-    case PointGroup::kLeftBrow: return {22, 27};
-    case PointGroup::kNose: return {27, 36};
-    case PointGroup::kRightEye: return {36, 42};
-    case PointGroup::kLeftEye: return {42, 48};
-    case PointGroup::kMouth: return {48, kNumPoints};
+    case PointGroup::kJaw: return landmark::kJaw;
+    case PointGroup::kRightBrow: return landmark::kRightBrow;
+    case PointGroup::kLeftBrow: return landmark::kLeftBrow;
+    case PointGroup::kNose: return landmark::kNose;
+    case PointGroup::kRightEye: return landmark::kRightEye;
+    case PointGroup::kLeftEye: return landmark::kLeftEye;
+    case PointGroup::kMouth: return landmark::kMouth;
   }
   return {0, 0};
 }
@@ -87,7 +85,7 @@ const char* group_name(PointGroup g) {
 std::array<Pupil, 2> pupils_from_eyes(const Landmarks& l) {
   std::array<Pupil, 2> p;
   for (int e = 0; e < 2; ++e) {
-    const int b = 36 + 6 * e;
+    const int b = landmark::eye(e).first;
     const float width = (l.row(b + 3) - l.row(b)).norm();
     p[e] = {eye_centre(l, e), std::max(1.f, kPupilEyeFraction * width)};
   }
@@ -317,9 +315,10 @@ void Annotation::move_target(int index, bool group, cv::Point2f delta) {
     return;
   }
   // The group moves rigidly, so the delta is limited to what keeps all of it inside.
-  const auto [b, e] = group_range(group_of(index));
-  const Eigen::RowVector2f lo = avatar_.landmarks.middleRows(b, e - b).colwise().minCoeff();
-  const Eigen::RowVector2f hi = avatar_.landmarks.middleRows(b, e - b).colwise().maxCoeff();
+  const PointRange moved = group_range(group_of(index));
+  const int b = moved.first, e = moved.end();
+  const Eigen::RowVector2f lo = avatar_.landmarks.middleRows(b, moved.count).colwise().minCoeff();
+  const Eigen::RowVector2f hi = avatar_.landmarks.middleRows(b, moved.count).colwise().maxCoeff();
   const float dx = std::clamp(delta.x, -lo.x(), std::max(0.f, size.width - 1.f - hi.x()));
   const float dy = std::clamp(delta.y, -lo.y(), std::max(0.f, size.height - 1.f - hi.y()));
   for (int i = b; i < e; ++i) {

@@ -24,8 +24,8 @@ inline constexpr int kNumPointGroups = 7;
 
 /// \brief The group of landmark \p index (0-67).
 PointGroup group_of(int index);
-/// \brief First and one-past-last landmark of \p g.
-std::pair<int, int> group_range(PointGroup g);
+/// \brief The landmarks of \p g.
+PointRange group_range(PointGroup g);
 /// \brief "jaw", "right brow", ... (the avatar's right: image left).
 const char* group_name(PointGroup g);
 

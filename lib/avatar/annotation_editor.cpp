@@ -35,14 +35,15 @@ constexpr double kMatteTintAlpha = 0.5;
 const cv::Scalar kWhite{255, 255, 255};
 const cv::Scalar kBackground{40, 40, 40};
 
-// The contours drawn between points: [first, last], closed or not.
+// The contours drawn between points, closed or not.
 struct Contour {
-  int first, last;
+  PointRange points;
   bool closed;
 };
-constexpr Contour kContours[] = {{0, 16, false},  {17, 21, false}, {22, 26, false},
-                                 {27, 30, false}, {31, 35, false}, {36, 41, true},
-                                 {42, 47, true},  {48, 59, true},  {60, 67, true}};
+constexpr Contour kContours[] = {
+    {landmark::kJaw, false},       {landmark::kRightBrow, false}, {landmark::kLeftBrow, false},
+    {landmark::kNoseBridge, false}, {landmark::kNostrils, false},  {landmark::kRightEye, true},
+    {landmark::kLeftEye, true},    {landmark::kOuterLips, true},  {landmark::kInnerLips, true}};
 
 cv::Point fixed(cv::Point2f screen) {
   // Screen coordinates are at pixel corners; cv draws at pixel centres.
@@ -323,11 +324,14 @@ cv::Mat Editor::render() const {
   auto at = [&](int i) { return view_.to_screen(annotation_.point(i)); };
   if (show_mesh_) {
     for (const Contour& c : kContours) {
-      const cv::Scalar col = kGroupColour[static_cast<int>(group_of(c.first))] * 0.7;
-      for (int i = c.first; i < c.last; ++i) {
+      const cv::Scalar col = kGroupColour[static_cast<int>(group_of(c.points.first))] * 0.7;
+      for (int i = c.points.first; i < c.points.last(); ++i) {
         cv::line(out, fixed(at(i)), fixed(at(i + 1)), col, 1, cv::LINE_AA, kSubpixelBits);
       }
-      if (c.closed) cv::line(out, fixed(at(c.last)), fixed(at(c.first)), col, 1, cv::LINE_AA, kSubpixelBits);
+      if (c.closed) {
+        cv::line(out, fixed(at(c.points.last())), fixed(at(c.points.first)), col, 1, cv::LINE_AA,
+                 kSubpixelBits);
+      }
     }
   }
   for (int i = 0; i < kNumPoints; ++i) {

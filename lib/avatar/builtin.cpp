@@ -16,7 +16,7 @@ constexpr double kPi = std::numbers::pi;
 Landmarks make_layout() {
   Landmarks p;
   // Jaw 0-16: from the face's right (image left) round the chin.
-  for (int i = 0; i <= 16; ++i) {
+  for (int i = landmark::kJaw.first; i <= landmark::kJaw.last(); ++i) {
     const double t = kPi * i / 16.0;
     p.row(i) << static_cast<float>(-std::cos(t) * 0.98), static_cast<float>(-0.12 + std::sin(t) * 1.28);
   }
@@ -24,27 +24,29 @@ Landmarks make_layout() {
   for (int k = 0; k < 5; ++k) {
     const double x = 0.18 + 0.17 * k;
     const double arch = 0.1 * std::sin(kPi * (k + 0.6) / 5.2);
-    p.row(21 - k) << static_cast<float>(-x), static_cast<float>(-0.5 - arch);
-    p.row(22 + k) << static_cast<float>(x), static_cast<float>(-0.5 - arch);
+    p.row(landmark::kRightBrow.last() - k) << static_cast<float>(-x), static_cast<float>(-0.5 - arch);
+    p.row(landmark::kLeftBrow.first + k) << static_cast<float>(x), static_cast<float>(-0.5 - arch);
   }
   // Nose bridge 27-30, nostrils 31-35.
-  for (int k = 0; k < 4; ++k) p.row(27 + k) << 0.f, static_cast<float>(-0.28 + 0.16 * k);
+  for (int k = 0; k < 4; ++k) {
+    p.row(landmark::kNoseBridge.first + k) << 0.f, static_cast<float>(-0.28 + 0.16 * k);
+  }
   const float nx[5] = {-0.2f, -0.1f, 0.f, 0.1f, 0.2f};
   const float ny[5] = {0.27f, 0.3f, 0.32f, 0.3f, 0.27f};
-  for (int k = 0; k < 5; ++k) p.row(31 + k) << nx[k], ny[k];
+  for (int k = 0; k < 5; ++k) p.row(landmark::kNostrils.first + k) << nx[k], ny[k];
   // Eyes: 36 outer, 37-38 upper lid, 39 inner, 40-41 lower lid (right eye); mirrored left.
   const float ex[6] = {-0.66f, -0.54f, -0.38f, -0.26f, -0.38f, -0.54f};
   const float ey[6] = {-0.28f, -0.37f, -0.37f, -0.28f, -0.2f, -0.2f};
-  for (int k = 0; k < 6; ++k) p.row(36 + k) << ex[k], ey[k];
+  for (int k = 0; k < 6; ++k) p.row(landmark::kRightEye.first + k) << ex[k], ey[k];
   const int mirror[6] = {45, 44, 43, 42, 47, 46};
   for (int k = 0; k < 6; ++k) p.row(mirror[k]) << -ex[k], ey[k];
   // Outer lips 48-59, inner lips 60-67 (slightly parted so the interior exists).
   const float ox[12] = {-0.4f, -0.26f, -0.1f, 0.f, 0.1f, 0.26f, 0.4f, 0.26f, 0.1f, 0.f, -0.1f, -0.26f};
   const float oy[12] = {0.6f, 0.53f, 0.5f, 0.52f, 0.5f, 0.53f, 0.6f, 0.7f, 0.74f, 0.75f, 0.74f, 0.7f};
-  for (int k = 0; k < 12; ++k) p.row(48 + k) << ox[k], oy[k];
+  for (int k = 0; k < 12; ++k) p.row(landmark::kOuterLips.first + k) << ox[k], oy[k];
   const float ix[8] = {-0.33f, -0.1f, 0.f, 0.1f, 0.33f, 0.1f, 0.f, -0.1f};
   const float iy[8] = {0.6f, 0.585f, 0.59f, 0.585f, 0.6f, 0.615f, 0.62f, 0.615f};
-  for (int k = 0; k < 8; ++k) p.row(60 + k) << ix[k], iy[k];
+  for (int k = 0; k < 8; ++k) p.row(landmark::kInnerLips.first + k) << ix[k], iy[k];
   return p;
 }
 
@@ -73,9 +75,9 @@ Style style_for(std::string_view name) {
           {25, 25, 25}, {235, 230, 220}, {170, 110, 0}, true};
 }
 
-std::vector<cv::Point> poly(const Landmarks& p, int from, int to) {
+std::vector<cv::Point> poly(const Landmarks& p, PointRange r) {
   std::vector<cv::Point> v;
-  for (int i = from; i <= to; ++i) v.emplace_back(cvRound(p(i, 0) * 16), cvRound(p(i, 1) * 16));
+  for (int i = r.first; i < r.end(); ++i) v.emplace_back(cvRound(p(i, 0) * 16), cvRound(p(i, 1) * 16));
   return v;
 }
 
@@ -120,7 +122,7 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   const int sh = 4;  // drawing with 4 fractional bits: landmarks are sub-pixel exact
 
   // Head: the jaw closed over the forehead by an arc through the hairline.
-  std::vector<cv::Point> head = poly(p, 0, 16);
+  std::vector<cv::Point> head = poly(p, landmark::kJaw);
   for (int k = 1; k < 16; ++k) {
     const double t = kPi * k / 16.0;
     head.emplace_back(cvRound((centre.x + std::cos(t) * 0.98 * scale) * 16),
@@ -148,21 +150,21 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   }
   // Brows (on the robot's flatter crown their outer ends stand out of the head: in the
   // matte too).
-  for (int from : {17, 22}) {
-    cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, from, from + 4)}, false,
+  for (PointRange brow : {landmark::kRightBrow, landmark::kLeftBrow}) {
+    cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, brow)}, false,
                   st.brow, std::max(2, size / 45), cv::LINE_AA, sh);
-    cv::polylines(a.matte, std::vector<std::vector<cv::Point>>{poly(p, from, from + 4)}, false,
+    cv::polylines(a.matte, std::vector<std::vector<cv::Point>>{poly(p, brow)}, false,
                   cv::Scalar(255), std::max(2, size / 45), cv::LINE_AA, sh);
   }
   // Nose.
-  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, 27, 30)}, false, st.skin_edge,
+  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, landmark::kNoseBridge)}, false, st.skin_edge,
                 std::max(1, size / 150), cv::LINE_AA, sh);
-  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, 31, 35)}, false, st.skin_edge,
+  cv::polylines(a.image, std::vector<std::vector<cv::Point>>{poly(p, landmark::kNostrils)}, false, st.skin_edge,
                 std::max(1, size / 150), cv::LINE_AA, sh);
   // Eyes: sclera from the lids, iris and pupil at the eye centre, clipped to the lids.
   for (int e = 0; e < 2; ++e) {
-    const int from = 36 + 6 * e;
-    const std::vector<cv::Point> lids = poly(p, from, from + 5);
+    const int from = landmark::eye(e).first;
+    const std::vector<cv::Point> lids = poly(p, landmark::eye(e));
     cv::Mat mask(a.image.size(), CV_8UC1, cv::Scalar(0));
     fill(mask, lids, cv::Scalar(255));
     cv::Mat eye = a.image.clone();
@@ -180,15 +182,17 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   }
   a.has_pupils = true;
   // Mouth: lips, then the dark interior between the inner lips.
-  fill(a.image, poly(p, 48, 59), st.lips);
-  fill(a.image, poly(p, 60, 67), st.mouth);
+  fill(a.image, poly(p, landmark::kOuterLips), st.lips);
+  fill(a.image, poly(p, landmark::kInnerLips), st.mouth);
   if (st.robot) {  // grille on the lips, not across the opening (it would hang in it)
     for (int k = 1; k < 8; ++k) {
-      const float x = p(48, 0) + (p(54, 0) - p(48, 0)) * k / 8.f;
+      using namespace landmark;
+      const float x = p(kMouthRight, 0) + (p(kMouthLeft, 0) - p(kMouthRight, 0)) * k / 8.f;
       const auto at = [&](float y) { return cv::Point(cvRound(x * 16), cvRound(y * 16)); };
       const int w = std::max(1, size / 200);
-      cv::line(a.image, at(p(51, 1)), at(p(62, 1)), st.skin_edge, w, cv::LINE_AA, sh);
-      cv::line(a.image, at(p(66, 1)), at(p(57, 1)), st.skin_edge, w, cv::LINE_AA, sh);
+      cv::line(a.image, at(p(kUpperLipTop, 1)), at(p(kInnerTop, 1)), st.skin_edge, w, cv::LINE_AA, sh);
+      cv::line(a.image, at(p(kInnerBottom, 1)), at(p(kLowerLipBottom, 1)), st.skin_edge, w,
+               cv::LINE_AA, sh);
     }
   }
   return a;

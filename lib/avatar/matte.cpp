@@ -83,16 +83,16 @@ cv::Point2f pt(const Landmarks& l, int i) { return {l(i, 0), l(i, 1)}; }
 
 FaceFrame face_frame(const Landmarks& l) {
   FaceFrame f;
-  const cv::Point2f a = pt(l, 0), b = pt(l, 16);
+  const cv::Point2f a = pt(l, landmark::kJaw.first), b = pt(l, landmark::kJaw.last());
   f.origin = (a + b) * 0.5f;
   const cv::Point2f d = b - a;
   f.w = std::max(1.f, std::hypot(d.x, d.y));
   f.right = d * (1.f / f.w);
   f.up = {f.right.y, -f.right.x};
   cv::Point2f brow(0, 0);
-  for (int i = 17; i <= 26; ++i) brow += pt(l, i);
+  for (int i = landmark::kBrows.first; i < landmark::kBrows.end(); ++i) brow += pt(l, i);
   brow *= 0.1f;
-  const cv::Point2f chin = pt(l, 8);
+  const cv::Point2f chin = pt(l, landmark::kChin);
   f.h = std::max(1.f, (brow - chin).dot(f.up));
   f.chin_y = (chin - f.origin).dot(f.up) / f.h;
   f.brow_y = (brow - f.origin).dot(f.up) / f.h;
@@ -132,7 +132,7 @@ double jaw_contrast(const cv::Mat& bgr, const Landmarks& l, const FaceFrame& f) 
   small.convertTo(small, CV_32FC3, 1.0 / 255);
   cv::cvtColor(small, lab, cv::COLOR_BGR2Lab);
   cv::Point2f nose(0, 0);
-  for (int i = 27; i <= 35; ++i) nose += pt(l, i);
+  for (int i = landmark::kNose.first; i < landmark::kNose.end(); ++i) nose += pt(l, i);
   nose *= 1.f / 9.f;
   std::vector<double> d;
   for (int i = 4; i <= 12; ++i) {
@@ -190,7 +190,7 @@ Seeds seed(cv::Size size, const Landmarks& l, bool body) {
   if (body) fill(labels, neck, cv::GC_PR_FGD);
   // The face: sure person.
   std::vector<cv::Point2f> pts;
-  for (int i = 0; i <= 26; ++i) pts.push_back(pt(l, i));
+  for (int i = landmark::kJaw.first; i < landmark::kBrows.end(); ++i) pts.push_back(pt(l, i));
   std::vector<cv::Point2f> hull;
   cv::convexHull(pts, hull);
   cv::Point2f c(0, 0);

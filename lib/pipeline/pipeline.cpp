@@ -47,7 +47,7 @@ transfer::TransferOptions transfer_options(const Settings& settings) {
   return o;
 }
 
-// The lids' opening of eye \p e (0: points 36-41, 1: 42-47) across the corner line, per
+// The lids' opening of eye \p e (0: the right eye, 1: the left) across the corner line, per
 // corner distance, and the eye's frame.
 struct Lids {
   cv::Point2f down;  // unit, perpendicular to the corner line, down the face
@@ -55,7 +55,7 @@ struct Lids {
   float opening[2] = {0, 0};  // pairs (b+1, b+5) and (b+2, b+4), pixels along down
 };
 Lids lids_of(const avatar::Landmarks& p, int e) {
-  const int b = 36 + 6 * e;
+  const int b = landmark::eye(e).first;
   const cv::Point2f c0(p(b, 0), p(b, 1)), c1(p(b + 3, 0), p(b + 3, 1));
   Lids l;
   l.corner = std::hypot(c1.x - c0.x, c1.y - c0.y);
@@ -75,7 +75,7 @@ void amplify_lids(avatar::Landmarks& target, const avatar::Landmarks& neutral, f
   for (int e = 0; e < 2; ++e) {
     const Lids t = lids_of(target, e), n = lids_of(neutral, e);
     if (!(t.corner > 1e-3f) || !(n.corner > 1e-3f)) continue;
-    const int b = 36 + 6 * e;
+    const int b = landmark::eye(e).first;
     for (int k = 0; k < 2; ++k) {
       const float rest = n.opening[k] / n.corner, now = t.opening[k] / t.corner;
       const float want = std::max(0.f, rest + gain * (now - rest)) * t.corner;

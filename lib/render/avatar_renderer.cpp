@@ -27,9 +27,9 @@ constexpr double kMaxInteriorLuma = 90;     // the synthetic interior stays dark
 
 double luma_of(const cv::Scalar& bgr) { return 0.114 * bgr[0] + 0.587 * bgr[1] + 0.299 * bgr[2]; }
 
-cv::Mat polygon_mask(cv::Size size, const avatar::Landmarks& p, int from, int to) {
+cv::Mat polygon_mask(cv::Size size, const avatar::Landmarks& p, PointRange points) {
   std::vector<cv::Point> poly;
-  for (int i = from; i <= to; ++i) poly.emplace_back(cvRound(p(i, 0)), cvRound(p(i, 1)));
+  for (int i = points.first; i < points.end(); ++i) poly.emplace_back(cvRound(p(i, 0)), cvRound(p(i, 1)));
   cv::Mat mask(size, CV_8UC1, cv::Scalar(0));
   cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255));
   return mask;
@@ -41,7 +41,7 @@ cv::Mat polygon_mask(cv::Size size, const avatar::Landmarks& p, int from, int to
 cv::Scalar interior_colour(const cv::Mat& framed, const avatar::Landmarks& p,
                            const cv::Scalar& fallback) {
   if (inner_mouth_area(p) >= 2 * kMinSampledInterior) {
-    cv::Mat mask = polygon_mask(framed.size(), p, 60, 67);
+    cv::Mat mask = polygon_mask(framed.size(), p, landmark::kInnerLips);
     cv::erode(mask, mask, cv::Mat());
     if (cv::countNonZero(mask) > 0) {
       const cv::Scalar mean = cv::mean(framed, mask);
@@ -49,8 +49,8 @@ cv::Scalar interior_colour(const cv::Mat& framed, const avatar::Landmarks& p,
       return luma > kMaxInteriorLuma ? mean * (kMaxInteriorLuma / luma) : mean;
     }
   }
-  cv::Mat lips = polygon_mask(framed.size(), p, 48, 59);
-  lips.setTo(0, polygon_mask(framed.size(), p, 60, 67));
+  cv::Mat lips = polygon_mask(framed.size(), p, landmark::kOuterLips);
+  lips.setTo(0, polygon_mask(framed.size(), p, landmark::kInnerLips));
   cv::erode(lips, lips, cv::Mat());
   if (cv::countNonZero(lips) > 0) {
     const cv::Scalar mean = cv::mean(framed, lips);

@@ -28,7 +28,8 @@ struct Corners {
 };
 
 Corners corners(const avatar::Landmarks& p, int eye) {
-  const cv::Point2f a = pt(p, 36 + 6 * eye), b = pt(p, 39 + 6 * eye);
+  const int first = landmark::eye(eye).first;  // a corner; first + 3 is the other
+  const cv::Point2f a = pt(p, first), b = pt(p, first + 3);
   const cv::Point2f d = b - a;
   return {(a + b) * 0.5f, d, {-d.y, d.x}, std::hypot(d.x, d.y)};
 }
@@ -38,10 +39,11 @@ Corners corners(const avatar::Landmarks& p, int eye) {
 void lid_polygon_f(const avatar::Landmarks& p, int eye, float margin, cv::Point2f origin,
                    std::array<cv::Point2f, 6>& out) {
   cv::Point2f c(0, 0);
-  for (int k = 0; k < 6; ++k) c += pt(p, 36 + 6 * eye + k);
+  const int first = landmark::eye(eye).first;
+  for (int k = 0; k < 6; ++k) c += pt(p, first + k);
   c *= 1.f / 6;
   for (int k = 0; k < 6; ++k) {
-    cv::Point2f q = pt(p, 36 + 6 * eye + k);
+    cv::Point2f q = pt(p, first + k);
     const cv::Point2f v = c - q;
     const float len = std::hypot(v.x, v.y);
     if (len > 1e-6f) q += v * (std::min(margin, len) / len);
@@ -233,10 +235,11 @@ void GazeSynth::paint(cv::Mat& out, const avatar::Landmarks& target,
     const Corners c = corners(target, e);
     if (c.len < kMinCornerPx || !std::isfinite(pupil_rel[e].x) || !std::isfinite(pupil_rel[e].y))
       continue;
-    float x0 = target(36 + 6 * e, 0), y0 = target(36 + 6 * e, 1), x1 = x0, y1 = y0;
+    const int first = landmark::eye(e).first;
+    float x0 = target(first, 0), y0 = target(first, 1), x1 = x0, y1 = y0;
     for (int k = 1; k < 6; ++k) {
-      x0 = std::min(x0, target(36 + 6 * e + k, 0)), x1 = std::max(x1, target(36 + 6 * e + k, 0));
-      y0 = std::min(y0, target(36 + 6 * e + k, 1)), y1 = std::max(y1, target(36 + 6 * e + k, 1));
+      x0 = std::min(x0, target(first + k, 0)), x1 = std::max(x1, target(first + k, 0));
+      y0 = std::min(y0, target(first + k, 1)), y1 = std::max(y1, target(first + k, 1));
     }
     const cv::Rect roi =
         cv::Rect(cvFloor(x0) - 1, cvFloor(y0) - 1, cvCeil(x1 - x0) + 3, cvCeil(y1 - y0) + 3) &

@@ -9,6 +9,8 @@
 #include <opencv2/imgproc.hpp>
 #include <utility>
 
+#include "core/similarity.hpp"
+
 namespace guise::render {
 
 namespace {
@@ -33,10 +35,14 @@ constexpr float kCollapsedFacePx = 4.0f;
 constexpr float kDuplicateNudgePx = 0.6f;
 constexpr int kBorderStepsX = 8, kBorderStepsY = 5;
 
-// Rigid points for the head's similarity: upper jaw, nose, eye corners.
-constexpr std::array<int, 15> kRigid = {0, 16, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
+// Rigid points for the head's similarity: the jaw's ends, the nose, the eye corners.
+constexpr std::array<int, 15> kRigid = {
+    landmark::kJaw.first, landmark::kJaw.last(), 27, 28, 29, 30, 31, 32, 33, 34, 35,
+    landmark::kRightEyeOuter, landmark::kRightEyeInner, landmark::kLeftEyeInner,
+    landmark::kLeftEyeOuter};
+static_assert(landmark::kNose.first == 27 && landmark::kNose.last() == 35);
 
-bool inner_lip_point(int i) { return i >= 60 && i < kNumPoints; }
+bool inner_lip_point(int i) { return landmark::kInnerLips.contains(i); }
 
 }  // namespace
 
@@ -165,7 +171,9 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
   for (std::size_t i = 0; i < tri_pos.size(); ++i)
     index[{tri_pos[i].x, tri_pos[i].y}] = static_cast<int>(i);
   std::vector<cv::Point2f> inner;
-  for (int i = 60; i < kNumPoints; ++i) inner.push_back(mesh.vertices[i]);
+  for (int i = landmark::kInnerLips.first; i < landmark::kInnerLips.end(); ++i) {
+    inner.push_back(mesh.vertices[i]);
+  }
   for (const auto& t : list) {
     std::array<int, 3> tri{};
     bool ok = true;
@@ -192,25 +200,11 @@ Result<Mesh> build_mesh(const avatar::Landmarks& framed, cv::Size frame) {
 }
 
 Similarity fit_face_similarity(const avatar::Landmarks& from, const avatar::Landmarks& to) {
-  double mx = 0, my = 0, nx = 0, ny = 0;
-  for (int i : kRigid) mx += from(i, 0), my += from(i, 1), nx += to(i, 0), ny += to(i, 1);
-  const double n = kRigid.size();
-  mx /= n, my /= n, nx /= n, ny /= n;
-  // Complex least squares: (a + ib) = sum conj(p) q / sum |p|^2.
-  double a = 0, b = 0, d = 0;
-  for (int i : kRigid) {
-    const double px = from(i, 0) - mx, py = from(i, 1) - my;
-    const double qx = to(i, 0) - nx, qy = to(i, 1) - ny;
-    a += px * qx + py * qy;
-    b += px * qy - py * qx;
-    d += px * px + py * py;
-  }
-  if (d <= 1e-12)
-    return Similarity(1, 0, static_cast<float>(nx - mx), 0, 1, static_cast<float>(ny - my));
-  a /= d, b /= d;
-  return Similarity(static_cast<float>(a), static_cast<float>(-b),
-                    static_cast<float>(nx - a * mx + b * my), static_cast<float>(b),
-                    static_cast<float>(a), static_cast<float>(ny - b * mx - a * my));
+  const Similarity2<double> s = fit_similarity<double>(
+      kRigid.size(), [&](std::size_t i, int c) { return from(kRigid[i], c); },
+      [&](std::size_t i, int c) { return to(kRigid[i], c); });
+  return Similarity(static_cast<float>(s.a), static_cast<float>(-s.b), static_cast<float>(s.tx),
+                    static_cast<float>(s.b), static_cast<float>(s.a), static_cast<float>(s.ty));
 }
 
 void mesh_targets(const Mesh& mesh, const avatar::Landmarks& target,

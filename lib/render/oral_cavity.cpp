@@ -16,17 +16,22 @@ namespace {
 constexpr float kCentreDarkening = 0.45f;  // at full opening, the middle is this much darker
 // A fixed triangulation of the inner lips (60 and 64 are the corners, 61-63 the upper
 // and 65-67 the lower lip), the same for user and avatar so triangles correspond.
+static_assert(landmark::kInnerLips.first == 60 && landmark::kInnerLips.count == 8);
 constexpr std::array<std::array<int, 3>, 6> kMouthTriangles = {
     {{60, 61, 67}, {61, 62, 66}, {61, 66, 67}, {62, 63, 65}, {62, 65, 66}, {63, 64, 65}}};
 constexpr float kFar = 16000.f;
 
 cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
 
-bool inner_finite(const avatar::Landmarks& p) { return p.middleRows(60, 8).allFinite(); }
+constexpr PointRange kInner = landmark::kInnerLips;
+
+bool inner_finite(const avatar::Landmarks& p) {
+  return p.middleRows(kInner.first, kInner.count).allFinite();
+}
 
 // Bounding box of the inner lips, padded, clipped to frame.
 cv::Rect inner_box(const avatar::Landmarks& p, cv::Size frame) {
-  const auto rows = p.middleRows(60, 8);
+  const auto rows = p.middleRows(kInner.first, kInner.count);
   const float x0 = rows.col(0).minCoeff(), x1 = rows.col(0).maxCoeff();
   const float y0 = rows.col(1).minCoeff(), y1 = rows.col(1).maxCoeff();
   if (x1 < -1 || y1 < -1 || x0 > frame.width + 1 || y0 > frame.height + 1) return {};
@@ -36,8 +41,9 @@ cv::Rect inner_box(const avatar::Landmarks& p, cv::Size frame) {
          cv::Rect(cv::Point(0, 0), frame);
 }
 
-void inner_polygon(const avatar::Landmarks& p, cv::Point origin, std::array<cv::Point2f, 8>& out) {
-  for (int k = 0; k < 8; ++k) out[k] = pt(p, 60 + k) - cv::Point2f(origin);
+void inner_polygon(const avatar::Landmarks& p, cv::Point origin,
+                   std::array<cv::Point2f, kInner.count>& out) {
+  for (int k = 0; k < kInner.count; ++k) out[k] = pt(p, kInner.first + k) - cv::Point2f(origin);
 }
 
 // A feathered interior fades in over at least this many pixels.
@@ -91,7 +97,9 @@ void MouthScratch::reserve(cv::Size size) {
 }
 
 float mouth_openness_of(const avatar::Landmarks& p) {
-  const cv::Point2f gap = pt(p, 66) - pt(p, 62), width = pt(p, 64) - pt(p, 60);
+  using namespace landmark;
+  const cv::Point2f gap = pt(p, kInnerBottom) - pt(p, kInnerTop);
+  const cv::Point2f width = pt(p, kInnerLeft) - pt(p, kInnerRight);
   const float w = std::hypot(width.x, width.y);
   const float o = w > 1e-6f ? std::hypot(gap.x, gap.y) / (0.5f * w) : 0.f;
   return std::isfinite(o) ? std::clamp(o, 0.f, 1.f) : 0.f;
@@ -99,8 +107,8 @@ float mouth_openness_of(const avatar::Landmarks& p) {
 
 float inner_mouth_area(const avatar::Landmarks& p) {
   float a = 0;
-  for (int k = 0; k < 8; ++k) {
-    const cv::Point2f u = pt(p, 60 + k), v = pt(p, 60 + (k + 1) % 8);
+  for (int k = 0; k < kInner.count; ++k) {
+    const cv::Point2f u = pt(p, kInner.first + k), v = pt(p, kInner.first + (k + 1) % kInner.count);
     a += u.x * v.y - u.y * v.x;
   }
   return std::abs(a);
@@ -204,8 +212,9 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
   inner_polygon(target, box.tl(), poly);
   fill_polygon_coverage(mask, poly.data(), 8);
   const float open = std::clamp(std::isfinite(mouth_openness) ? mouth_openness : 0.f, 0.f, 1.f);
-  const float cy = 0.5f * (target(62, 1) + target(66, 1)) - static_cast<float>(box.y);
-  const float half = std::max(1.f, 0.5f * std::abs(target(66, 1) - target(62, 1)));
+  const int top = landmark::kInnerTop, bottom = landmark::kInnerBottom;
+  const float cy = 0.5f * (target(top, 1) + target(bottom, 1)) - static_cast<float>(box.y);
+  const float half = std::max(1.f, 0.5f * std::abs(target(bottom, 1) - target(top, 1)));
   const float feather = feather_px(poly, feather_fraction);
   cv::Mat dst = out(box);
   for (int y = 0; y < box.height; ++y) {

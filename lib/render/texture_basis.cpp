@@ -100,7 +100,7 @@ std::vector<std::array<int, 3>> triangulate(const avatar::Landmarks& p, int grid
 
 // The neutral shape, rotated so the eye line is horizontal, centred and scaled into the grid.
 avatar::Landmarks reference_shape(const avatar::Landmarks& neutral, int grid) {
-  const cv::Point2f a = pt(neutral, 36), b = pt(neutral, 45);
+  const cv::Point2f a = pt(neutral, landmark::kRightEyeOuter), b = pt(neutral, landmark::kLeftEyeOuter);
   const float ang = std::atan2(b.y - a.y, b.x - a.x);
   const float c = std::cos(-ang), s = std::sin(-ang);
   avatar::Landmarks r;
@@ -132,15 +132,15 @@ cv::Mat support_weight(const TextureBasis& b) {
       poly.emplace_back(cvRound(b.reference(t[k], 0)), cvRound(b.reference(t[k], 1)));
     cv::fillConvexPoly(inside, poly, cv::Scalar(255));
   }
-  auto cut = [&](int first, int last) {
+  auto cut = [&](PointRange r) {
     std::vector<cv::Point> poly;
-    for (int i = first; i <= last; ++i)
+    for (int i = r.first; i < r.end(); ++i)
       poly.emplace_back(cvRound(b.reference(i, 0)), cvRound(b.reference(i, 1)));
     cv::fillPoly(inside, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(0));
   };
-  cut(60, 67);
-  cut(36, 41);
-  cut(42, 47);
+  cut(landmark::kInnerLips);
+  cut(landmark::kRightEye);
+  cut(landmark::kLeftEye);
   cv::Mat d;
   cv::distanceTransform(inside, d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
   cv::Mat w;
@@ -175,7 +175,8 @@ const std::array<std::string_view, kTextureParams>& texture_param_names() {
 }
 
 TextureParams expression_measures(const avatar::Landmarks& p) {
-  const cv::Point2f a = pt(p, 36), b = pt(p, 45);
+  using namespace landmark;
+  const cv::Point2f a = pt(p, kRightEyeOuter), b = pt(p, kLeftEyeOuter);
   const float iod = std::max(dist(a, b), 1e-3f);
   const cv::Point2f u = (b - a) * (1.f / iod);
   const cv::Point2f n(-u.y, u.x);  // across the eye line, towards the chin
@@ -183,19 +184,19 @@ TextureParams expression_measures(const avatar::Landmarks& p) {
   TextureParams m{};
   m[0] = (dist(pt(p, 61), pt(p, 67)) + dist(pt(p, 62), pt(p, 66)) + dist(pt(p, 63), pt(p, 65))) /
          (3 * iod);
-  m[1] = dist(pt(p, 48), pt(p, 54)) / iod;
+  m[1] = dist(pt(p, kMouthRight), pt(p, kMouthLeft)) / iod;
   cv::Point2f eye_r(0, 0), eye_l(0, 0);
-  for (int i = 36; i < 42; ++i) eye_r += pt(p, i) * (1.f / 6);
-  for (int i = 42; i < 48; ++i) eye_l += pt(p, i) * (1.f / 6);
+  for (int i = kRightEye.first; i < kRightEye.end(); ++i) eye_r += pt(p, i) * (1.f / 6);
+  for (int i = kLeftEye.first; i < kLeftEye.end(); ++i) eye_l += pt(p, i) * (1.f / 6);
   float brow = 0;
-  for (int i = 17; i < 22; ++i) brow += across(eye_r - pt(p, i));
-  for (int i = 22; i < 27; ++i) brow += across(eye_l - pt(p, i));
+  for (int i = kRightBrow.first; i < kRightBrow.end(); ++i) brow += across(eye_r - pt(p, i));
+  for (int i = kLeftBrow.first; i < kLeftBrow.end(); ++i) brow += across(eye_l - pt(p, i));
   m[2] = brow / 10;
   m[3] = (dist(pt(p, 37), pt(p, 41)) + dist(pt(p, 38), pt(p, 40)) + dist(pt(p, 43), pt(p, 47)) +
           dist(pt(p, 44), pt(p, 46))) /
          (4 * iod);
   // Corners against the nose base: the jaw opening hardly moves them, a smile lifts them.
-  m[4] = across(pt(p, 33) - (pt(p, 48) + pt(p, 54)) * 0.5f);
+  m[4] = across(pt(p, kNoseBase) - (pt(p, kMouthRight) + pt(p, kMouthLeft)) * 0.5f);
   return m;
 }
 

@@ -14,6 +14,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/similarity.hpp"
 #include "track/pts.hpp"
 
 namespace guise::track {
@@ -159,27 +160,13 @@ Shape2D Aligner::Impl::predict(const cv::Mat& img, float left, float top, float 
   const float sx = right - left, sy = bottom - top;
   thread_local std::vector<float> feature;
   std::array<std::int32_t, 2 * kNumPoints> sum{};
-  float mx = 0.f, my = 0.f;
-  for (int i = 0; i < kNumPoints; ++i) { mx += mean[2 * i]; my += mean[2 * i + 1]; }
-  mx /= kNumPoints;
-  my /= kNumPoints;
   for (const Cascade& c : cascades) {
-    // Least-squares similarity (scale and rotation only) from the mean shape to the current
-    // one: the features move with the face.
-    float cx = 0.f, cy = 0.f;
-    for (int i = 0; i < kNumPoints; ++i) { cx += s[2 * i]; cy += s[2 * i + 1]; }
-    cx /= kNumPoints;
-    cy /= kNumPoints;
-    float norm = 0.f, a = 0.f, b = 0.f;
-    for (int i = 0; i < kNumPoints; ++i) {
-      const float x = mean[2 * i] - mx, y = mean[2 * i + 1] - my;
-      const float u = s[2 * i] - cx, v = s[2 * i + 1] - cy;
-      norm += x * x + y * y;
-      a += x * u + y * v;
-      b += x * v - y * u;
-    }
-    a /= norm;
-    b /= norm;
+    // Least-squares similarity from the mean shape to the current one, of which the scale
+    // and rotation are used: the features move with the face.
+    const Similarity2<float> fit = fit_similarity<float>(
+        kNumPoints, [&](std::size_t i, int k) { return mean[2 * i + k]; },
+        [&](std::size_t i, int k) { return s[2 * i + k]; });
+    const float a = fit.a, b = fit.b;
     const std::size_t nf = c.anchor.size();
     feature.resize(nf);
     for (std::size_t i = 0; i < nf; ++i) {

@@ -24,7 +24,7 @@ constexpr float kInnerFlatStd = 6.f;      // grey levels, inner face (eyes, nose
 
 Shape2D failure_reference_shape(const Shape3D& mean) {
   Shape2D r = mean.leftCols<2>();
-  const float iod = (r.row(45) - r.row(36)).norm();
+  const float iod = eye_distance(r);
   r *= kPatchIod / iod;
   const Eigen::RowVector2f lo = r.colwise().minCoeff(), hi = r.colwise().maxCoeff();
   const Eigen::RowVector2f c = (lo + hi) / 2.f;
@@ -57,10 +57,13 @@ bool failure_features(const cv::Mat& gray, const Shape2D& points, const Shape2D&
   if (var < kFlatStd * kFlatStd) return false;
   // The inner face (outer eye corners to the lower lip, brows down) must have texture:
   // an occluder (a flat box, a uniform card) can leave the outline around it textured.
-  const int x0 = std::clamp(static_cast<int>(reference(36, 0)), 0, kFailurePatch - 1);
-  const int x1 = std::clamp(static_cast<int>(reference(45, 0)) + 1, x0 + 1, kFailurePatch);
-  const int y0 = std::clamp(static_cast<int>(reference(19, 1)), 0, kFailurePatch - 1);
-  const int y1 = std::clamp(static_cast<int>(reference(57, 1)) + 1, y0 + 1, kFailurePatch);
+  using namespace landmark;
+  const int brow_middle = kRightBrow.first + 2;
+  const int x0 = std::clamp(static_cast<int>(reference(kRightEyeOuter, 0)), 0, kFailurePatch - 1);
+  const int x1 = std::clamp(static_cast<int>(reference(kLeftEyeOuter, 0)) + 1, x0 + 1, kFailurePatch);
+  const int y0 = std::clamp(static_cast<int>(reference(brow_middle, 1)), 0, kFailurePatch - 1);
+  const int y1 =
+      std::clamp(static_cast<int>(reference(kLowerLipBottom, 1)) + 1, y0 + 1, kFailurePatch);
   double is = 0, isq = 0;
   for (int y = y0; y < y1; ++y) {
     const unsigned char* row = scratch.ptr<unsigned char>(y);

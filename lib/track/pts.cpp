@@ -66,7 +66,7 @@ Result<Shape2D> parse_pts(std::string_view text, const std::string& origin) {
 }
 
 float nme(const Shape2D& fitted, const Shape2D& truth) {
-  const float iod = (truth.row(36) - truth.row(45)).norm();
+  const float iod = eye_distance(truth);
   return (fitted - truth).rowwise().norm().mean() / iod;
 }
 

@@ -14,18 +14,18 @@ constexpr int kHistBins = 256;
 
 EyeState estimate_eye(const cv::Mat& gray, const Shape2D& p, int eye) {
   EyeState e;
-  const int b = eye == 0 ? 36 : 42;
-  // Outer corner: 36 for the image-left eye, 45 for the other; inner: 39 / 42.
-  const Eigen::Vector2f outer = p.row(eye == 0 ? 36 : 45).transpose();
-  const Eigen::Vector2f inner = p.row(eye == 0 ? 39 : 42).transpose();
+  const int b = landmark::eye(eye).first;
+  const Eigen::Vector2f outer = p.row(landmark::eye_outer(eye)).transpose();
+  const Eigen::Vector2f inner = p.row(landmark::eye_inner(eye)).transpose();
   const float d = (inner - outer).norm();
   if (d < 1e-3f) return e;
   e.openness = ((p.row(b + 1) - p.row(b + 5)).norm() + (p.row(b + 2) - p.row(b + 4)).norm()) /
                (2.f * d);
   // The eye-corner frame: x from outer to inner corner, y down the face (perpendicular
-  // to the 36-45 eye line, the same for both eyes).
+  // to the line through the outer corners, the same for both eyes).
   const Eigen::Vector2f ex = (inner - outer) / d;
-  const Eigen::Vector2f line = (p.row(45) - p.row(36)).transpose().normalized();
+  const Eigen::Vector2f line =
+      (p.row(landmark::kLeftEyeOuter) - p.row(landmark::kRightEyeOuter)).transpose().normalized();
   const Eigen::Vector2f ey(-line.y(), line.x());
   const Eigen::Vector2f mid = (inner + outer) / 2.f;
   e.pupil_px = mid;
@@ -99,8 +99,9 @@ EyeState estimate_eye(const cv::Mat& gray, const Shape2D& p, int eye) {
 }
 
 float mouth_openness(const Shape2D& p) {
-  const float w = (p.row(64) - p.row(60)).norm();
-  return w > 1e-3f ? (p.row(66) - p.row(62)).norm() / w : 0.f;
+  using namespace landmark;
+  const float w = (p.row(kInnerLeft) - p.row(kInnerRight)).norm();
+  return w > 1e-3f ? (p.row(kInnerBottom) - p.row(kInnerTop)).norm() / w : 0.f;
 }
 
 }  // namespace guise::track

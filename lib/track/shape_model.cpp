@@ -12,6 +12,7 @@
 
 #include "core/model_text.hpp"
 #include "core/option_check.hpp"
+#include "core/similarity.hpp"
 #include "track/pts.hpp"
 
 namespace guise::track {
@@ -45,21 +46,18 @@ void set_symmetric(Shape3D& m, int i, double x, double y, double z) {
   m.row(j) << static_cast<float>(-x), static_cast<float>(y), static_cast<float>(z);
 }
 
-// Similarity (scale, rotation, translation) taking src onto dst in least squares (2D Umeyama).
+// src moved by the least-squares similarity taking it onto dst.
 Eigen::Matrix<double, kNumPoints, 2> align_similarity(const Eigen::Matrix<double, kNumPoints, 2>& src,
                                                       const Eigen::Matrix<double, kNumPoints, 2>& dst) {
-  const Eigen::RowVector2d ms = src.colwise().mean(), md = dst.colwise().mean();
-  const Eigen::Matrix<double, kNumPoints, 2> a = src.rowwise() - ms, b = dst.rowwise() - md;
-  double sxx = 0, sxy = 0, n = 0;
+  const Similarity2<double> s = fit_similarity<double>(
+      kNumPoints, [&](std::size_t i, int c) { return src(i, c); },
+      [&](std::size_t i, int c) { return dst(i, c); });
+  Eigen::Matrix<double, kNumPoints, 2> out;
   for (int i = 0; i < kNumPoints; ++i) {
-    sxx += a(i, 0) * b(i, 0) + a(i, 1) * b(i, 1);
-    sxy += a(i, 0) * b(i, 1) - a(i, 1) * b(i, 0);
-    n += a.row(i).squaredNorm();
+    out(i, 0) = s.a * src(i, 0) - s.b * src(i, 1) + s.tx;
+    out(i, 1) = s.b * src(i, 0) + s.a * src(i, 1) + s.ty;
   }
-  const double c = sxx / n, s = sxy / n;  // scale*cos, scale*sin
-  Eigen::Matrix2d r;
-  r << c, -s, s, c;
-  return ((a * r.transpose()).rowwise() + md);
+  return out;
 }
 
 Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
@@ -105,7 +103,7 @@ ShapeModel build_shape_model(const std::vector<Shape2D>& frontal_shapes) {
   Eigen::Matrix2d r;
   r << std::cos(-ang), -std::sin(-ang), std::sin(-ang), std::cos(-ang);
   mean = mean * r.transpose();
-  const double scale = kExocanthionWidthMm / (mean.row(45) - mean.row(36)).norm();
+  const double scale = kExocanthionWidthMm / eye_distance(mean);
   mean *= scale;
 
   ShapeModel m;

@@ -18,7 +18,6 @@ constexpr float kConfidenceScale = 0.15f;  // SVM margin that moves confidence 0
 constexpr int kThumbW = 32, kThumbH = 24;    // scene-cut thumbnail
 constexpr int kThumbShift = 4;               // its search radius, thumbnail pixels
 
-float eye_distance(const Shape2D& s) { return (s.row(45) - s.row(36)).norm(); }
 }  // namespace
 
 const char* to_string(TrackSource s) {

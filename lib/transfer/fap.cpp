@@ -167,9 +167,10 @@ FapUnits measure_fap_units(const Shape3D& n) {
   const Eigen::RowVector3f eye_l = mean_of(n, {42, 43, 44, 45, 46, 47});
   FapUnits u;
   u.es = (eye_l - eye_r).norm() / 1024.f;
-  u.ens = std::abs(n(33, 1) - 0.5f * (eye_l.y() + eye_r.y())) / 1024.f;
-  u.mns = std::abs(n(62, 1) - n(33, 1)) / 1024.f;
-  u.mw = (n.row(54) - n.row(48)).norm() / 1024.f;
+  using namespace landmark;
+  u.ens = std::abs(n(kNoseBase, 1) - 0.5f * (eye_l.y() + eye_r.y())) / 1024.f;
+  u.mns = std::abs(n(kInnerTop, 1) - n(kNoseBase, 1)) / 1024.f;
+  u.mw = (n.row(kMouthLeft) - n.row(kMouthRight)).norm() / 1024.f;
   const float lid_l = mean_of(n, {46, 47}).y() - mean_of(n, {43, 44}).y();
   const float lid_r = mean_of(n, {40, 41}).y() - mean_of(n, {37, 38}).y();
   u.irisd = std::abs(0.5f * (lid_l + lid_r)) / 1024.f;

@@ -37,8 +37,8 @@ Eigen::VectorXd normalise_shape2d(const Eigen::Matrix<double, kNumPoints, 2>& s,
   Eigen::Matrix<double, kNumPoints, 2> c = s.rowwise() - centroid.transpose();
   const double rms = std::sqrt(c.squaredNorm() / kNumPoints);
   scale = rms > 0 ? 1.0 / rms : 1.0;
-  const Eigen::Vector2d er = c.block<6, 2>(36, 0).colwise().mean().transpose();
-  const Eigen::Vector2d el = c.block<6, 2>(42, 0).colwise().mean().transpose();
+  const Eigen::Vector2d er = c.block<6, 2>(landmark::kRightEye.first, 0).colwise().mean().transpose();
+  const Eigen::Vector2d el = c.block<6, 2>(landmark::kLeftEye.first, 0).colwise().mean().transpose();
   const double ang = std::atan2(el.y() - er.y(), el.x() - er.x());
   rotation << std::cos(-ang), -std::sin(-ang), std::sin(-ang), std::cos(-ang);
   return as_vec((c * rotation.transpose()) * scale);
