@@ -135,12 +135,10 @@ int main(int argc, char** argv) {
     cfg.output.height = parsed->height;
   }
   if (format) {
-    auto f = guise::parse_pixel_format(*format);
-    if (!f || (*f != guise::PixelFormat::kYuyv && *f != guise::PixelFormat::kI420)) {
-      return fail(guise::make_error(Errc::kInvalidArgument,
-                                    fmt::format("--format {}: use yuyv or i420", *format)));
+    // The config's own table and message: yuyv or i420.
+    if (auto r = config::set_value(cfg, "output.format", *format); !r) {
+      return fail(guise::make_error(r.error().code, fmt::format("--format: {}", r.error().message)));
     }
-    cfg.output.format = *f;
   }
   if (auto v = config::validate(cfg); !v) return fail(v.error());
   spdlog::set_level(spdlog::level::from_str(cfg.daemon.log_level));

@@ -357,7 +357,7 @@ Field pixel_format_field(std::string_view table, Ref ref, const PixelFormat (&fo
     const std::string v = *n.value<std::string>();
     if (auto issue = check(v)) return issue;
     if constexpr (kWithAuto) {
-      ref(c) = v == "auto" ? std::nullopt : parse_pixel_format(v);  // checked above
+      ref(c) = v == "auto" ? std::nullopt : std::optional(*parse_pixel_format(v));  // checked above
     } else {
       ref(c) = *parse_pixel_format(v);  // checked above
     }

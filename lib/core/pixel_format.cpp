@@ -3,6 +3,7 @@
 #include <linux/videodev2.h>
 
 #include <cstring>
+#include <string>
 
 #include <opencv2/imgproc.hpp>
 
@@ -20,15 +21,19 @@ const char* to_string(PixelFormat format) {
   return "?";
 }
 
-std::optional<PixelFormat> parse_pixel_format(std::string_view name) {
-  for (auto f : {PixelFormat::kBgr24, PixelFormat::kGray8, PixelFormat::kYuyv, PixelFormat::kI420,
-                 PixelFormat::kNv12, PixelFormat::kMjpeg}) {
+Result<PixelFormat> parse_pixel_format(std::string_view name) {
+  constexpr PixelFormat kAll[] = {PixelFormat::kBgr24, PixelFormat::kGray8, PixelFormat::kYuyv,
+                                  PixelFormat::kI420,  PixelFormat::kNv12,  PixelFormat::kMjpeg};
+  for (auto f : kAll) {
     if (name == to_string(f)) return f;
   }
   if (name == "yuv420" || name == "yu12") return PixelFormat::kI420;
   if (name == "yuyv422" || name == "yuy2") return PixelFormat::kYuyv;
   if (name == "mjpg" || name == "jpeg") return PixelFormat::kMjpeg;
-  return std::nullopt;
+  std::string names;
+  for (auto f : kAll) names += std::string(names.empty() ? "" : ", ") + to_string(f);
+  return make_error(Errc::kInvalidArgument,
+                    "'" + std::string(name) + "' is not a pixel format: use one of " + names);
 }
 
 std::uint32_t to_fourcc(PixelFormat format) {

@@ -8,6 +8,8 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "core/result.hpp"
+
 namespace guise {
 
 /// \brief Pixel formats guise reads from cameras or writes to sinks.
@@ -23,7 +25,9 @@ inline constexpr PixelFormat kCaptureFormats[] = {PixelFormat::kYuyv, PixelForma
 inline constexpr PixelFormat kOutputFormats[] = {PixelFormat::kYuyv, PixelFormat::kI420};
 
 const char* to_string(PixelFormat format);
-std::optional<PixelFormat> parse_pixel_format(std::string_view name);
+/// \brief The format named \p name (also the common aliases yu12, yuy2, mjpg, jpeg); an
+/// unknown name is an error that lists the names.
+Result<PixelFormat> parse_pixel_format(std::string_view name);
 /// \brief V4L2 fourcc of \p format (V4L2_PIX_FMT_*), 0 for kBgr24's BGR3 etc.
 std::uint32_t to_fourcc(PixelFormat format);
 std::optional<PixelFormat> from_fourcc(std::uint32_t fourcc);

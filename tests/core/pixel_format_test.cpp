@@ -62,8 +62,11 @@ TEST(PixelFormat, FourccAndNames) {
   EXPECT_EQ(fourcc_string(to_fourcc(PixelFormat::kYuyv)), "YUYV");
   EXPECT_EQ(fourcc_string(to_fourcc(PixelFormat::kMjpeg)), "MJPG");
   EXPECT_EQ(from_fourcc(to_fourcc(PixelFormat::kNv12)), PixelFormat::kNv12);
-  EXPECT_EQ(parse_pixel_format("i420"), PixelFormat::kI420);
-  EXPECT_FALSE(parse_pixel_format("rgb565").has_value());
+  EXPECT_EQ(*parse_pixel_format("i420"), PixelFormat::kI420);
+  const auto bad = parse_pixel_format("rgb565");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("'rgb565' is not a pixel format: use one of bgr24"),
+            std::string::npos) << bad.error().message;
   EXPECT_EQ(frame_bytes(PixelFormat::kI420, 1280, 720), 1280u * 720 * 3 / 2);
 }
 
