@@ -42,7 +42,8 @@ int main(int argc, char** argv) {
                "Reads the camera, tracks the face, animates the avatar and writes it to a "
                "v4l2loopback device and a PipeWire camera node (or a y4m file). Camera "
                "pixels never reach the output."};
-  std::optional<std::string> config_path, avatar, size, format, log_level, stats_path, socket;
+  std::optional<std::string> config_path, avatar, size, format, log_level, stats_path, socket,
+      profile;
   std::optional<int> fps;
   std::string source;
   std::vector<std::string> sinks;
@@ -64,6 +65,9 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace | debug | info | warn | error");
   app.add_option("--stats", stats_path, "write counters as JSON to this file at exit");
   app.add_option("--socket", socket, "control socket (default: $XDG_RUNTIME_DIR/guise/control.sock)");
+  app.add_option("--profile", profile, "your profile, the neutral face `guisectl calibrate` "
+                                       "saves (default: $XDG_DATA_HOME/guise/profile.json; \"\": "
+                                       "none)");
   app.set_version_flag("--version", std::string("guised ") + GUISE_VERSION);
   try {
     app.parse(argc, argv);
@@ -186,7 +190,9 @@ int main(int argc, char** argv) {
     (*server)->stop();
     control.join();
   };
-  auto engine = guise::runtime::Engine::create({cfg, source, sinks, frames});
+  guise::runtime::Engine::Options options{cfg, source, sinks, frames};
+  options.profile = profile ? std::filesystem::path(*profile) : guise::pipeline::default_profile_path();
+  auto engine = guise::runtime::Engine::create(std::move(options));
   if (!engine) {
     stop_control();
     return fail(engine.error());

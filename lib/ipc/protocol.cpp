@@ -88,8 +88,9 @@ const std::vector<CommandSpec>& command_table() {
       {"avatar.list", 0, 0, "avatar.list", "list built-in and user avatars"},
       {"avatar.remove", 1, 1, "avatar.remove NAME", "delete a user avatar"},
       {"avatar.use", 1, 1, "avatar.use NAME", "switch to an avatar between two frames"},
-      {"calibrate", 0, 1, "calibrate [--expressions]",
-       "capture the user's neutral face again (--expressions: not available yet)"},
+      {"calibrate", 0, 1, "calibrate [--reset | --expressions]",
+       "capture the user's neutral face again and save it in the profile (--reset: remove the "
+       "profile; --expressions: not available yet)"},
       {"commands", 0, 0, "commands", "list the commands", true},
       {"get", 1, 1, "get KEY", "read a live setting"},
       {"pause", 0, 0, "pause", "hold the neutral avatar (the camera is not used)"},

@@ -182,12 +182,39 @@ Result<void> Pipeline::use_avatar(avatar::Avatar avatar) {
   return {};
 }
 
-void Pipeline::recalibrate() {
+void Pipeline::recalibrate(bool save) {
   capture_.reset();
   neutral_captured_ = false;
   user_neutral_.reset();
   openness_samples_ = 0;
   gaze_samples_ = {0, 0};
+  profile_applies_ = false;
+  save_capture_ = save;
+}
+
+void Pipeline::use_profile(UserProfile profile) {
+  user_expressions_.clear();
+  for (const auto& x : profile.expressions) user_expressions_.push_back({x.name, x.shape});
+  profile_ = std::move(profile);
+  recalibrate();
+  profile_applies_ = true;
+}
+
+void Pipeline::forget_profile() {
+  profile_.reset();
+  user_expressions_.clear();
+  recalibrate();
+}
+
+const std::vector<transfer::UserExpression>& Pipeline::active_expressions() const {
+  static const std::vector<transfer::UserExpression> kNone;
+  return profile_applies_ ? user_expressions_ : kNone;
+}
+
+std::optional<UserProfile> Pipeline::take_captured_profile() {
+  std::optional<UserProfile> p = std::move(captured_profile_);
+  captured_profile_.reset();
+  return p;
 }
 
 void Pipeline::set_mouth(render::MouthMode mode) {
@@ -228,7 +255,7 @@ Result<void> Pipeline::set_transfer(float alpha, float pose_damping) {
   if (!t) return t.error();
   if (auto r = t->register_avatar(*avatar_); !r) return r.error();
   if (user_neutral_) {
-    if (auto r = t->register_user(*user_neutral_); !r) return r.error();
+    if (auto r = t->register_user(*user_neutral_, active_expressions()); !r) return r.error();
   }
   transfer_ = std::move(*t);
   settings_.alpha = alpha;
@@ -345,7 +372,18 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
   // first face on), then the calmest frames of the first seconds (NeutralCapture).
   if (!user_neutral_) {
     user_neutral_ = transfer::neutral_from(face_);
-    (void)transfer_.register_user(*user_neutral_);
+    if (profile_ && profile_applies_) {
+      // The profile's neutral: no capture, the avatar follows the user's own rest at once.
+      user_neutral_->shape = profile_->neutral;
+      for (int e = 0; e < 2; ++e) {
+        neutral_openness_[e] = profile_->eye_openness[e];
+        neutral_gaze_[e] = {profile_->gaze[e][0], profile_->gaze[e][1]};
+      }
+      openness_samples_ = 1;
+      gaze_samples_ = {1, 1};
+      neutral_captured_ = true;
+    }
+    (void)transfer_.register_user(*user_neutral_, active_expressions());
   }
   if (!neutral_captured_) {
     if (face_.mouth_openness < 0.2f) {
@@ -365,9 +403,21 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
       // avatar has followed since the first face, else the avatar would jump when the
       // capture completes (4 px in a 176x144 self-reenactment, for good).
       if (n && user_neutral_) n->pose = user_neutral_->pose;
-      if (n && transfer_.register_user(*n)) {
+      if (n && transfer_.register_user(*n, save_capture_ ? user_expressions_ : active_expressions())) {
         user_neutral_ = *n;
         neutral_captured_ = true;
+        if (save_capture_) {
+          // `guisectl calibrate`: this neutral is the user's profile from now on.
+          UserProfile p = profile_.value_or(UserProfile{});
+          p.neutral = n->shape;
+          p.eye_openness = neutral_openness_;
+          for (int e = 0; e < 2; ++e) p.gaze[e] = {neutral_gaze_[e].x, neutral_gaze_[e].y};
+          p.captured = utc_now();
+          profile_ = p;
+          profile_applies_ = true;
+          captured_profile_ = std::move(p);
+          save_capture_ = false;
+        }
       }
     }
   }

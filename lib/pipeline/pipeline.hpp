@@ -17,6 +17,7 @@
 #include "render/framing.hpp"
 #include "track/face_state.hpp"
 #include "track/tracker.hpp"
+#include "pipeline/profile.hpp"
 #include "transfer/transfer.hpp"
 
 namespace guise::pipeline {
@@ -97,8 +98,21 @@ class Pipeline {
   /// Reads only settings fixed at creation: callable from another thread.
   Result<avatar::Avatar> load(std::string_view ref) const;
   /// \brief Forgets the user's neutral face; it is captured again from the next calm
-  /// frames (`guisectl calibrate`).
-  void recalibrate();
+  /// frames. \p save (`guisectl calibrate`): when that capture completes, the new neutral
+  /// becomes the profile (its expressions kept) and take_captured_profile() hands it out
+  /// once, for the caller to save. A profile in use is set aside either way.
+  void recalibrate(bool save = false);
+  /// \brief Uses \p profile: from the next face on, its neutral shape, resting lids and
+  /// gaze replace the capture (the avatar follows at once), and its expressions join the
+  /// transfer's semantic term. The head's reference pose is still the first face's.
+  void use_profile(UserProfile profile);
+  /// \brief Stops using the profile (`guisectl calibrate --reset`): the neutral is captured
+  /// afresh, as with no profile.
+  void forget_profile();
+  /// \brief The profile in use, if any.
+  const std::optional<UserProfile>& profile() const { return profile_; }
+  /// \brief The profile a recalibrate(true) capture made, once, when it completes.
+  std::optional<UserProfile> take_captured_profile();
 
   void set_deferred_detection(bool deferred) { deferred_detection_ = deferred; }
   bool needs_detection() const { return tracker_.needs_detection(); }
@@ -157,6 +171,8 @@ class Pipeline {
   Result<RenderedFrame> acquire_frame(TimestampNs timestamp);
   Result<RenderedFrame> render(const render::OralCavityInput* oral, TimestampNs t);
   void drive_from_face(const track::FaceState& face);
+  /// The profile's expressions while it applies to the tracked person, else none.
+  const std::vector<transfer::UserExpression>& active_expressions() const;
   void ease_to_neutral();
 
   Settings settings_;
@@ -174,6 +190,11 @@ class Pipeline {
   bool deferred_detection_ = false;
   bool neutral_captured_ = false;
   std::optional<transfer::UserNeutral> user_neutral_;
+  std::optional<UserProfile> profile_;     ///< in use: applied at the next first face
+  bool profile_applies_ = false;           ///< false after a switch to another person
+  std::vector<transfer::UserExpression> user_expressions_;  ///< the profile's, for the transfer
+  bool save_capture_ = false;              ///< recalibrate(true) is capturing
+  std::optional<UserProfile> captured_profile_;
   std::array<float, 2> neutral_openness_{0.3f, 0.3f};
   int openness_samples_ = 0;
   /// The user's resting pupil position (render eye frame) over the same calm frames, so

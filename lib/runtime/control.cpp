@@ -239,9 +239,16 @@ Reply calibrate(const Call& c) {
   if (!c.a.empty() && c.a[0] == "--expressions") {
     return make_error(Errc::kUnsupported, std::string(kNoExpressionCapture));
   }
+  if (!c.a.empty() && c.a[0] == "--reset") {
+    if (auto r = c.s->engine.reset_profile(); !r) return r.error();
+    return nlohmann::json{{"reset", true},
+                          {"hint", "the profile is removed; the neutral face is captured afresh "
+                                   "from the next calm frames (guisectl calibrate saves a new one)"}};
+  }
   if (!c.a.empty()) {
     return make_error(Errc::kInvalidArgument,
-                      fmt::format("calibrate: unknown argument '{}'; usage: calibrate", c.a[0]));
+                      fmt::format("calibrate: unknown argument '{}'; usage: calibrate [--reset]",
+                                  c.a[0]));
   }
   c.s->engine.recalibrate();
   return nlohmann::json{{"calibrating", true},

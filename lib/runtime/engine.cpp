@@ -55,6 +55,7 @@ Result<std::unique_ptr<Engine>> Engine::make(Options options) {
   e->renderer_ = e->pipeline_->renderer_description();
   e->pipeline_->set_deferred_detection(true);
   spdlog::info("renderer: {}", e->renderer_);
+  if (!e->options_.profile.empty()) e->load_profile_at_start();
   e->live_ = std::make_shared<const config::Config>(e->options_.config);
   return e;
 }
@@ -268,9 +269,17 @@ void Engine::process_loop() {
         }
       }
     }
+    if (forget_profile_.exchange(false)) {
+      pipeline_->forget_profile();
+      spdlog::info("calibrate --reset: the profile is removed; capturing the neutral face "
+                   "from the next calm frames");
+    }
     if (recalibrate_.exchange(false)) {
-      pipeline_->recalibrate();
-      spdlog::info("calibrate: capturing the neutral face from the next calm frames");
+      const bool save = !options_.profile.empty();
+      pipeline_->recalibrate(save);
+      if (save) set_profile_state("capturing", nullptr, "");
+      spdlog::info("calibrate: capturing the neutral face from the next calm frames{}",
+                   save ? fmt::format("; it is saved in {}", options_.profile.string()) : "");
     }
     if (settings_dirty_.exchange(false)) {
       const std::shared_ptr<const config::Config> live = live_config();
@@ -315,6 +324,7 @@ void Engine::process_loop() {
       camera_slot_.done();
       const auto& face = pipeline_->face();
       note_tracking(face.ok, face.reason);
+      save_captured_profile();
       if ((pipeline_->needs_detection() || pipeline_->wants_switch_check()) &&
           !detect_in_flight_.load()) {
         pipeline_->tracking_image().copyTo(detect_image_);  // reuses the buffer
@@ -643,8 +653,76 @@ nlohmann::json Engine::status_json() const {
     std::lock_guard lock(pending_mutex_);
     j["avatar"] = avatar_name_;
     if (!tracking_ok_.load()) j["tracking_reason"] = tracking_reason_;
+    nlohmann::json profile = {{"state", profile_state_.state}};
+    if (!options_.profile.empty()) profile["path"] = options_.profile.string();
+    if (!profile_state_.captured.empty()) profile["captured"] = profile_state_.captured;
+    if (profile_state_.state == "in use") profile["expressions"] = profile_state_.expressions;
+    if (!profile_state_.problem.empty()) profile["problem"] = profile_state_.problem;
+    j["profile"] = std::move(profile);
   }
   return j;
+}
+
+void Engine::set_profile_state(std::string state, const pipeline::UserProfile* p,
+                               std::string problem) {
+  std::lock_guard lock(pending_mutex_);
+  profile_state_.state = std::move(state);
+  if (p) {
+    profile_state_.captured = p->captured;
+    profile_state_.expressions = p->expressions.size();
+  } else if (profile_state_.state != "capturing") {
+    profile_state_.captured.clear();
+    profile_state_.expressions = 0;
+  }
+  profile_state_.problem = std::move(problem);
+}
+
+void Engine::load_profile_at_start() {
+  const std::string path = options_.profile.string();
+  auto p = pipeline::load_profile(options_.profile);
+  if (p) {
+    spdlog::info("profile: {} (neutral face of {}, {} expression{})", path,
+                 p->captured.empty() ? "an unknown date" : p->captured, p->expressions.size(),
+                 p->expressions.size() == 1 ? "" : "s");
+    set_profile_state("in use", &*p, "");
+    pipeline_->use_profile(std::move(*p));
+  } else if (p.error().code == Errc::kNotFound) {
+    spdlog::info("profile: none yet ({}): the neutral face is captured from the first calm "
+                 "frames; `guisectl calibrate` saves it", path);
+    set_profile_state("none", nullptr, "");
+  } else {
+    // The old behaviour goes on: a fresh neutral from the first calm frames.
+    spdlog::warn("profile: {}; not used: the neutral face is captured from the first calm "
+                 "frames meanwhile", p.error().message);
+    set_profile_state("refused", nullptr, p.error().message);
+  }
+}
+
+void Engine::save_captured_profile() {
+  auto p = pipeline_->take_captured_profile();
+  if (!p) return;
+  // Once per calibrate; the output thread goes on repeating the newest frame meanwhile.
+  if (auto r = pipeline::save_profile(*p, options_.profile); !r) {
+    spdlog::error("calibrate: the new neutral face is in use but not saved: {}",
+                  r.error().message);
+    set_profile_state("unsaved", &*p, r.error().message);
+    emit("calibrated", {{"saved", false}, {"problem", r.error().message}});
+    return;
+  }
+  spdlog::info("calibrate: the neutral face is captured and saved in {}", options_.profile.string());
+  set_profile_state("in use", &*p, "");
+  emit("calibrated", {{"saved", true}, {"profile", options_.profile.string()}});
+}
+
+Result<void> Engine::reset_profile() {
+  if (options_.profile.empty()) {
+    return make_error(Errc::kUnsupported,
+                      "calibrate --reset: this guised keeps no profile (started with --profile \"\")");
+  }
+  if (auto r = pipeline::remove_profile(options_.profile); !r) return r.error();
+  set_profile_state("none", nullptr, "");
+  forget_profile_.store(true);
+  return {};
 }
 
 std::string Engine::status_line() const {

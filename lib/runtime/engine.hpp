@@ -1,6 +1,7 @@
 #pragma once
 
 #include <atomic>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -60,6 +61,10 @@ class Engine {
     std::uint64_t frame_limit = 0;   ///< stop after this many output frames; 0 = run
     /// Every time the engine reads or waits for; a test passes one of its own.
     const Clock* clock = &system_clock();
+    /// The user profile (docs/profile.md): loaded at creation, written after each completed
+    /// `calibrate`, removed by `calibrate --reset`. Empty: none is read or written (tests,
+    /// offline replay).
+    std::filesystem::path profile = {};
     /// \brief What is wrong with these options (the first problem found), or nothing.
     Result<void> validate() const;
   };
@@ -123,8 +128,12 @@ class Engine {
   /// annotating an imported photo without loading the model again. Lives as long as the
   /// engine.
   const track::Aligner& aligner() const;
-  /// \brief Captures the user's neutral face again from the next calm frames.
+  /// \brief Captures the user's neutral face again from the next calm frames; with a
+  /// profile file, the new neutral is saved there when the capture completes.
   void recalibrate() { recalibrate_.store(true); }
+  /// \brief `calibrate --reset`: removes the profile file and captures the neutral face
+  /// afresh. A path that is not a regular file is refused and left alone.
+  Result<void> reset_profile();
 
   const Counters& counters() const { return counters_; }
   std::string status_line() const;
@@ -141,6 +150,10 @@ class Engine {
   void set_camera_ok(bool ok, const std::string& why);
   void detect_loop();
   void note_tracking(bool ok, const std::string& reason);
+  void load_profile_at_start();
+  /// Saves a profile the pipeline's capture made (processing thread).
+  void save_captured_profile();
+  void set_profile_state(std::string state, const pipeline::UserProfile* p, std::string problem);
 
   Options options_;
   const Clock& clock_;
@@ -198,6 +211,14 @@ class Engine {
   std::atomic<double> last_switch_ms_{0};
   std::string avatar_name_;               ///< for status, guarded by pending_mutex_
   std::atomic<bool> recalibrate_{false};
+  std::atomic<bool> forget_profile_{false};
+  /// What status says of the profile, guarded by pending_mutex_.
+  struct ProfileState {
+    std::string state = "off";  ///< off | none | in use | capturing | refused | unsaved
+    std::string captured;
+    std::size_t expressions = 0;
+    std::string problem;
+  } profile_state_;
   std::atomic<bool> settings_dirty_{false};
   std::atomic<bool> tracking_ok_{false};
   std::string tracking_reason_ = "no face yet";  ///< guarded by pending_mutex_

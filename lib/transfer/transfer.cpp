@@ -17,6 +17,15 @@ UserNeutral neutral_from(const track::FaceState& state) {
   return n;
 }
 
+Result<UserExpression> expression_from(const std::string& name, const track::FaceState& state) {
+  if (!state.ok) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("expression '{}': the frame has no tracked face ({}); record it "
+                                  "again", name, state.reason));
+  }
+  return UserExpression{name, neutral_from(state).shape};
+}
+
 Transfer::Transfer(track::ShapeModel model, TransferOptions options)
     : model_(std::move(model)), options_(std::move(options)) {
   phi_r_ = generic_basis();
@@ -92,12 +101,12 @@ Result<void> Transfer::register_user(const UserNeutral& neutral,
   }
   std::vector<std::pair<std::string, Coeffs>> keys;
   for (const auto& x : expressions) {
-    if (!x.state.ok) {
+    if (!x.shape.allFinite()) {
       return make_error(Errc::kInvalidArgument,
-                        fmt::format("user registration: expression '{}' has no tracked face "
-                                    "({}); record it again", x.name, x.state.reason));
+                        fmt::format("user registration: expression '{}' is not finite; record it "
+                                    "again", x.name));
     }
-    keys.emplace_back(x.name, phi.transpose() * (vectorize(neutral_from(x.state).shape) - ybar));
+    keys.emplace_back(x.name, phi.transpose() * (vectorize(x.shape) - ybar));
   }
   user_ = neutral;
   ybar_ = ybar;

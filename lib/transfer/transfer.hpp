@@ -30,11 +30,14 @@ struct UserNeutral {
 UserNeutral neutral_from(const track::FaceState& state);
 
 /// \brief A recorded expression of the user, paired with the avatar keyframe of the same
-/// name (semantic term of eq. 9).
+/// name (semantic term of eq. 9): its pose-normalised shape (y of eq. 3).
 struct UserExpression {
   std::string name;
-  track::FaceState state;
+  track::Shape3D shape = track::Shape3D::Zero();
 };
+
+/// \brief The expression \p name of one tracked frame; an error when \p state has no face.
+Result<UserExpression> expression_from(const std::string& name, const track::FaceState& state);
 
 /// \brief Options of the transfer.
 struct TransferOptions {

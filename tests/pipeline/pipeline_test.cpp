@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/pixel_format.hpp"
+#include "core/landmarks.hpp"
 #include "io/open.hpp"
 #include "support/data.hpp"
 
@@ -260,6 +261,74 @@ TEST(Pipeline, YuyvOutputFramesCarryTheirOwnConversion) {
   auto q = Pipeline::create(i420);
   ASSERT_TRUE(q.ok());
   EXPECT_EQ((*q)->neutral()->yuyv(), nullptr);
+}
+
+// `guisectl calibrate` makes a profile; the next run (the daemon restarted) uses it from
+// the first face on: no capture, and the avatar shows what the calibrated run showed.
+TEST(Pipeline, ACalibrationMakesAProfileTheNextRunUsesFromTheFirstFace) {
+  constexpr int kFrames = 120;
+  Settings s;
+  s.output = {320, 240, 30, PixelFormat::kI420};
+  auto run = [&](Pipeline& p, auto each) {
+    auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+    ASSERT_TRUE(src.ok());
+    for (int n = 0; n < kFrames; ++n) {
+      auto cam = (*src)->read(std::chrono::milliseconds(1000));
+      ASSERT_TRUE(cam.ok());
+      ASSERT_TRUE(p.process(*cam).ok()) << "frame " << n;
+      each(n);
+    }
+  };
+  auto a = Pipeline::create(s);
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  (*a)->recalibrate(true);
+  std::optional<UserProfile> made;
+  int made_at = -1, a_registered_at = -1;
+  std::vector<avatar::Landmarks> a_shown;
+  run(**a, [&](int n) {
+    if (auto p = (*a)->take_captured_profile()) {
+      EXPECT_FALSE(made) << "handed out once";
+      made = std::move(p);
+      made_at = n;
+    }
+    if (a_registered_at < 0 && (*a)->user_registered()) a_registered_at = n;
+    a_shown.push_back((*a)->shown().target);
+  });
+  ASSERT_TRUE(made) << "the calibration never completed";
+  std::printf("[ measured ] the calibration completed at frame %d\n", made_at);
+  EXPECT_GT(made_at, 0);
+  EXPECT_EQ(a_registered_at, made_at);
+  EXPECT_EQ(made->captured.size(), 20u) << made->captured;
+  EXPECT_GT(made->neutral.cwiseAbs().maxCoeff(), 10.f) << "a face in millimetres";
+  ASSERT_TRUE((*a)->profile());
+
+  // Through the file's text, as a restart reads it.
+  auto back = parse_profile(serialize_profile(*made), "profile.json");
+  ASSERT_TRUE(back.ok()) << back.error().message;
+  auto b = Pipeline::create(s);
+  ASSERT_TRUE(b.ok());
+  (*b)->use_profile(*back);
+  int b_registered_at = -1;
+  double worst = 0;
+  float eyes = 0;
+  run(**b, [&](int n) {
+    if (b_registered_at < 0 && (*b)->user_registered()) b_registered_at = n;
+    if (n > made_at) {  // both runs on the same neutral: the same avatar
+      const auto& t = (*b)->shown().target;
+      eyes = eye_distance(t);
+      worst = std::max(worst, static_cast<double>((t - a_shown[n]).rowwise().norm().maxCoeff()));
+    }
+  });
+  EXPECT_EQ(b_registered_at, 0) << "the profile's neutral applies from the first face";
+  EXPECT_FALSE((*b)->take_captured_profile()) << "using a profile saves nothing";
+  ASSERT_GT(eyes, 0.f);
+  std::printf("[ measured ] the two runs differ by %.4f eye distances at most\n", worst / eyes);
+  EXPECT_LT(worst, 0.01 * eyes) << "the profile's run shows what the calibrated run showed";
+
+  // Forgotten (calibrate --reset): captured afresh, as with none.
+  (*b)->forget_profile();
+  EXPECT_FALSE((*b)->profile());
+  EXPECT_FALSE((*b)->user_registered());
 }
 
 }  // namespace

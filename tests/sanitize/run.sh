@@ -35,8 +35,8 @@ case $mode in
   tsan)
     flavour=thread
     unit_bins=(guise_ipc_test guise_runtime_test)
-    cli_tests=(daemon_control daemon_outputs daemon_reload daemon_settings daemon_stall
-               daemon_socket_activation) ;;
+    cli_tests=(daemon_control daemon_outputs daemon_profile daemon_reload daemon_settings
+               daemon_stall daemon_socket_activation) ;;
   *) echo "run.sh: unknown mode '$mode': use asan or tsan" >&2; exit 64 ;;
 esac
 

@@ -125,8 +125,14 @@ TEST(Transfer, KeyframePairsJoinTheSemanticTerm) {
   const auto neutral = test::face_state(test::model().mean, 0, 0, 0, 2.f, {300, 200});
   track::Shape3D up = test::model().mean;
   for (int i = 57; i < 60; ++i) up(i, 1) -= 3.f;  // a different motion on the user's side
-  const UserExpression ux{"pout", test::face_state(up, 0, 0, 0, 2.f, {300, 200})};
-  ASSERT_TRUE(t.register_user(neutral, {ux}).ok());
+  const track::FaceState pout = test::face_state(up, 0, 0, 0, 2.f, {300, 200});
+  const auto ux = expression_from("pout", pout);
+  ASSERT_TRUE(ux.ok());
+  ASSERT_TRUE(t.register_user(neutral, {*ux}).ok());
+  track::FaceState lost = pout;
+  lost.ok = false;
+  lost.reason = "lost";
+  ASSERT_FALSE(expression_from("pout", lost).ok()) << "a frame without a face is no expression";
   EXPECT_EQ(t.semantic_pairs(), 7);
   // The user's recorded expression produces the avatar's keyframe as far as the generic
   // basis spans it: x-bar + Phi Phi^T (x_k - x-bar), posed like the avatar.
@@ -135,7 +141,7 @@ TEST(Transfer, KeyframePairsJoinTheSemanticTerm) {
   const ShapeVec xbar = vectorize(l.shape);
   const ShapeVec proj = xbar + generic_basis() * (generic_basis().transpose() * (xk - xbar));
   const track::Shape2D expect = test::project(unvectorize(proj), l.pose.rotation, l.pose.scale, l.pose.t);
-  const track::Shape2D x = t.apply(ux.state);
+  const track::Shape2D x = t.apply(pout);
   EXPECT_LT((x - expect).cwiseAbs().maxCoeff(), kSemanticTol);
   EXPECT_GT((x - cartoon().landmarks).cwiseAbs().maxCoeff(), 1.f);
 }

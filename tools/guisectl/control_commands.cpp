@@ -33,6 +33,21 @@ void print_human(const std::string& cmd, const nlohmann::json& r) {
     std::printf("camera:     %s%s\n", r.value("camera", "?").c_str(), r.value("paused", false) ? " (paused)" : "");
     std::printf("tracking:   %s\n", r.value("tracking", "?").c_str());
     std::printf("renderer:   %s\n", r.value("renderer", "?").c_str());
+    if (r.contains("profile") && r["profile"].is_object()) {
+      const auto& p = r["profile"];
+      const std::string state = p.value("state", "?");
+      std::string line = state;
+      if (state == "in use") {
+        line += fmt::format(" ({}, captured {}, {} expression{})", p.value("path", ""),
+                            p.value("captured", "?"), p.value("expressions", 0),
+                            p.value("expressions", 0) == 1 ? "" : "s");
+      } else if (p.contains("problem")) {
+        line += ": " + p.value("problem", "");
+      } else if (p.contains("path")) {
+        line += " (" + p.value("path", "") + ")";
+      }
+      std::printf("profile:    %s\n", line.c_str());
+    }
     std::printf("output:     %.2f fps (configured %d), %llu frames, %llu repeated, %llu late\n",
                 r.value("output_fps", 0.0), r.value("configured_fps", 0),
                 static_cast<unsigned long long>(r.value("frames_out", 0ULL)),
@@ -195,10 +210,16 @@ void add_control(CLI::App& app, int& exit_code) {
     });
   }
   {
-    auto* cmd = app.add_subcommand("calibrate", "capture your neutral face again (look at the camera, relaxed)");
+    auto* cmd = app.add_subcommand(
+        "calibrate", "capture your neutral face again (look at the camera, relaxed) and save it "
+                     "in your profile, used from the first frame on at every start");
     auto common = std::make_shared<CommonArgs>();
     auto expressions = std::make_shared<bool>(false);
+    auto reset = std::make_shared<bool>(false);
     add_common(cmd, *common);
+    cmd->add_flag("--reset", *reset,
+                  "remove your profile ($XDG_DATA_HOME/guise/profile.json): the neutral face is "
+                  "captured afresh at each start");
     cmd->add_flag("--expressions", *expressions,
                   "record the avatar's keyframe expressions: not available yet (refused)");
     cmd->callback([=, &exit_code] {
@@ -209,6 +230,10 @@ void add_control(CLI::App& app, int& exit_code) {
                      "guisectl calibrate: --expressions is not available yet: this version "
                      "captures only the neutral face; run `guisectl calibrate` without it\n");
         exit_code = kExitUsage;
+        return;
+      }
+      if (*reset) {
+        exit_code = run_request(*common, "calibrate", {"--reset"});
         return;
       }
       exit_code = run_request(*common, "calibrate", {});

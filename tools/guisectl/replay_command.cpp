@@ -30,6 +30,7 @@ struct ReplayArgs {
   std::string size = "1280x720";
   std::string framing = "portrait";
   std::string background = "auto";
+  std::string profile;  ///< a user profile (docs/profile.md); empty: none
   int fps = 30;
   bool quiet = false;
 };
@@ -66,6 +67,16 @@ int run_replay(const ReplayArgs& a) {
     return report(make_error(background.error().code,
                              fmt::format("--background: {}", background.error().message)));
   }
+  // The profile before the avatar: a broken one is refused before any model loads.
+  std::optional<pipeline::UserProfile> profile;
+  if (!a.profile.empty()) {
+    auto p = pipeline::load_profile(a.profile);
+    if (!p) {
+      return report(make_error(p.error().code,
+                               fmt::format("--profile: {}", p.error().message)));
+    }
+    profile = std::move(*p);
+  }
   pipeline::Settings settings;
   settings.background_override = std::move(*background);
   settings.output = {size->width, size->height, a.fps, PixelFormat::kI420};
@@ -74,6 +85,7 @@ int run_replay(const ReplayArgs& a) {
   settings.avatar_dir = avatar::default_avatar_dir();
   auto pipe = pipeline::Pipeline::create(settings);
   if (!pipe) return report(pipe.error());
+  if (profile) (*pipe)->use_profile(std::move(*profile));
   auto source = io::open_source("replay:" + a.input, {});
   if (!source) return report(source.error());
   auto sink = io::open_y4m_sink(io::Spec{"y4m", a.out, {}}, settings.output);
@@ -129,6 +141,9 @@ void add_replay(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   cmd->add_option("--fps", args->fps, "frame rate written in the y4m header, 1..240")
       ->capture_default_str();
+  cmd->add_option("--profile", args->profile,
+                  "a user profile (such as ~/.local/share/guise/profile.json): its neutral face "
+                  "from the first frame on instead of one captured from the recording");
   cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
   cmd->callback([args, &exit_code] { exit_code = run_replay(*args); });
 }
