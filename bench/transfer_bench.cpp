@@ -67,6 +67,24 @@ void BM_RegisterUser(benchmark::State& state) {
 }
 BENCHMARK(BM_RegisterUser)->Unit(benchmark::kMillisecond);
 
+// With a profile (docs/profile.md): the user's joy, surprise and anger paired with the
+// robot's keyframes of the same names join the semantic term (issue: <= 20 ms).
+void BM_RegisterUserWithProfileExpressions(benchmark::State& state) {
+  transfer::Transfer t(model());
+  (void)t.register_avatar(avatar1024());
+  const auto n = face(2.f, 0.f);
+  std::vector<transfer::UserExpression> expressions;
+  const char* names[] = {"joy", "surprise", "anger"};
+  for (int k = 0; k < 3; ++k) {
+    expressions.push_back(*transfer::expression_from(names[k], face(2.f, 4.f + 4.f * k)));
+  }
+  for (auto _ : state) {
+    auto r = t.register_user(n, expressions);
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(BM_RegisterUserWithProfileExpressions)->Unit(benchmark::kMillisecond);
+
 void BM_ApplyPerFrame(benchmark::State& state) {
   transfer::Transfer t(model());
   (void)t.register_avatar(avatar1024());

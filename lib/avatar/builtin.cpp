@@ -55,6 +55,104 @@ struct Style {
   bool robot = false;
 };
 
+// The built-ins' expression keyframes, made by hand in the layout's units (the face is 2
+// wide, y down): each is a list of moves of named points, "out" away from the face's
+// midline (mirrored on the two sides), "up" against y. A style scales them (the cartoon
+// exaggerates, the porcelain mask is restrained) and the robot moves like a machine: its
+// brows as rigid bars and its mouth only up and down.
+struct Move {
+  std::initializer_list<int> points;
+  float out, up;
+};
+struct ExpressionMoves {
+  const char* name;
+  std::initializer_list<Move> moves;
+};
+
+const std::initializer_list<ExpressionMoves>& expression_moves() {
+  using namespace landmark;
+  static const std::initializer_list<ExpressionMoves> table = {
+      // A smile with the eyes: the corners out and up, the lips parted a little, the cheeks
+      // pushing the lower lids up.
+      {"joy",
+       {{{kMouthRight, kMouthLeft, kInnerRight, kInnerLeft}, 0.07f, 0.09f},
+        {{49, 53}, 0.04f, 0.05f},
+        {{59, 55}, 0.04f, 0.04f},
+        {{50, 51, 52, 61, 62, 63}, 0.f, 0.02f},
+        {{56, 57, 58}, 0.f, -0.02f},
+        {{65, 66, 67}, 0.f, -0.03f},
+        {{40, 41, 46, 47}, 0.f, 0.025f},
+        {{37, 38, 43, 44}, 0.f, -0.01f},
+        {{17, 18, 19, 20, 21, 22, 23, 24, 25, 26}, 0.f, 0.015f}}},
+      // Brows high, lids wide, the jaw dropped into an O.
+      {"surprise",
+       {{{17, 18, 19, 20, 23, 24, 25, 26}, 0.f, 0.12f},
+        {{21, 22}, 0.f, 0.13f},
+        {{37, 38, 43, 44}, 0.f, 0.045f},
+        {{40, 41, 46, 47}, 0.f, -0.01f},
+        {{kMouthRight, kMouthLeft, kInnerRight, kInnerLeft}, -0.08f, -0.06f},
+        {{49, 50, 51, 52, 53, 61, 62, 63}, 0.f, 0.02f},
+        {{55, 59}, -0.02f, -0.12f},
+        {{56, 57, 58, 65, 66, 67}, 0.f, -0.2f},
+        {{kChin}, 0.f, -0.2f},
+        {{7, 9}, 0.f, -0.18f},
+        {{6, 10}, 0.f, -0.14f},
+        {{5, 11}, 0.f, -0.09f},
+        {{4, 12}, 0.f, -0.04f}}},
+      // Brows drawn down and together, lids narrowed, lips pressed, nostrils flared.
+      {"anger",
+       {{{21, 22}, -0.04f, -0.1f},
+        {{20, 23}, -0.02f, -0.07f},
+        {{19, 24}, 0.f, -0.04f},
+        {{18, 25}, 0.f, -0.01f},
+        {{17, 26}, 0.f, 0.01f},
+        {{37, 38, 43, 44}, 0.f, -0.03f},
+        {{40, 41, 46, 47}, 0.f, 0.015f},
+        {{61, 62, 63}, 0.f, -0.012f},
+        {{65, 66, 67}, 0.f, 0.012f},
+        {{kMouthRight, kMouthLeft, kInnerRight, kInnerLeft}, -0.03f, -0.03f},
+        {{50, 51, 52}, 0.f, -0.01f},
+        {{56, 57, 58}, 0.f, 0.02f},
+        {{31, 35}, 0.025f, 0.f}}},
+  };
+  return table;
+}
+
+float style_amplitude(std::string_view name) {
+  if (name == "cartoon") return 1.5f;
+  if (name == "mask") return 0.85f;
+  return 1.f;
+}
+
+// The keyframe \p e of the layout \p c, in the layout's units.
+Landmarks keyframe_layout(const Landmarks& c, const ExpressionMoves& e, float amplitude, bool robot) {
+  Landmarks d = Landmarks::Zero();
+  for (const Move& m : e.moves) {
+    for (int i : m.points) {
+      const float side = c(i, 0) < 0.f ? -1.f : c(i, 0) > 0.f ? 1.f : 0.f;
+      d(i, 0) += side * m.out * amplitude;
+      d(i, 1) -= m.up * amplitude;
+    }
+  }
+  if (robot) {
+    // Each brow a straight bar: its move the best line through the points' moves (it
+    // shifts and tilts, it does not bend).
+    for (PointRange brow : {landmark::kRightBrow, landmark::kLeftBrow}) {
+      const Eigen::VectorXf x = c.col(0).segment(brow.first, brow.count);
+      const Eigen::VectorXf dy = d.col(1).segment(brow.first, brow.count);
+      const float xm = x.mean(), dym = dy.mean(), dxm = d.col(0).segment(brow.first, brow.count).mean();
+      const Eigen::VectorXf xc = x.array() - xm;
+      const float slope = xc.dot(dy) / xc.squaredNorm();
+      for (int i = brow.first; i < brow.end(); ++i) {
+        d(i, 0) = dxm;
+        d(i, 1) = dym + slope * (c(i, 0) - xm);
+      }
+    }
+    for (int i = landmark::kMouth.first; i < landmark::kMouth.end(); ++i) d(i, 0) = 0.f;
+  }
+  return c + d;
+}
+
 Style style_for(std::string_view name) {
   if (name == "mask") {  // a porcelain carnival mask on deep purple
     return {{70, 20, 45}, {235, 240, 245}, {40, 170, 210}, {60, 120, 160}, {50, 40, 190},
@@ -118,6 +216,13 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   const Landmarks& c = canonical_layout();
   a.landmarks.col(0) = c.col(0).array() * scale + centre.x;
   a.landmarks.col(1) = c.col(1).array() * scale + centre.y;
+  for (const ExpressionMoves& e : expression_moves()) {
+    const Landmarks k = keyframe_layout(c, e, style_amplitude(name), st.robot);
+    Keyframe key{e.name, k};
+    key.landmarks.col(0) = k.col(0).array() * scale + centre.x;
+    key.landmarks.col(1) = k.col(1).array() * scale + centre.y;
+    a.keyframes.push_back(std::move(key));
+  }
   const Landmarks& p = a.landmarks;
   const int sh = 4;  // drawing with 4 fractional bits: landmarks are sub-pixel exact
 

@@ -400,7 +400,15 @@ Result<fs::path> save_package(const Avatar& a, const fs::path& user_dir, std::st
     return make_error(Errc::kInvalidArgument,
                       fmt::format("avatar '{}' not saved: {}", a.name, ok.error().message));
   }
-  for (const auto& k : a.keyframes) {
+  for (std::size_t i = 0; i < a.keyframes.size(); ++i) {
+    const Keyframe& k = a.keyframes[i];
+    for (std::size_t j = 0; j < i; ++j) {
+      if (a.keyframes[j].name == k.name) {
+        return make_error(Errc::kInvalidArgument,
+                          fmt::format("avatar '{}' not saved: two keyframes are named '{}'; an "
+                                      "expression has one keyframe", a.name, k.name));
+      }
+    }
     if (auto ok = validate_landmarks(k.landmarks, a.image.size(), "/keyframes/" + k.name); !ok) {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("avatar '{}' not saved: {}", a.name, ok.error().message));

@@ -88,9 +88,10 @@ const std::vector<CommandSpec>& command_table() {
       {"avatar.list", 0, 0, "avatar.list", "list built-in and user avatars"},
       {"avatar.remove", 1, 1, "avatar.remove NAME", "delete a user avatar"},
       {"avatar.use", 1, 1, "avatar.use NAME", "switch to an avatar between two frames"},
-      {"calibrate", 0, 1, "calibrate [--reset | --expressions]",
+      {"calibrate", 0, 17, "calibrate [--reset | --expressions [NAME...]]",
        "capture the user's neutral face again and save it in the profile (--reset: remove the "
-       "profile; --expressions: not available yet)"},
+       "profile; --expressions: the guided capture of the neutral and each expression, "
+       "answered when it ends, with progress events meanwhile)"},
       {"commands", 0, 0, "commands", "list the commands", true},
       {"get", 1, 1, "get KEY", "read a live setting"},
       {"pause", 0, 0, "pause", "hold the neutral avatar (the camera is not used)"},

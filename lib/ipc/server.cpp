@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -74,6 +75,7 @@ struct Responder::State {
   std::string cmd;
   std::mutex mutex;
   bool answered = false;
+  std::atomic<bool> gone{false};  ///< the client disconnected
 
   /// True once: the caller sends the reply.
   bool settle() {
@@ -101,6 +103,8 @@ void Responder::progress(const nlohmann::json& data) const {
   d["cmd"] = state_->cmd;
   state_->mailbox->send(state_->client, event_line("progress", d), false);
 }
+
+bool Responder::client_gone() const { return state_->gone.load(); }
 
 void Responder::reply(const Result<nlohmann::json>& result) const {
   if (!state_->settle()) return;
@@ -386,6 +390,7 @@ void Server::handle_line(Client& c, std::string_view line) {
   auto result = handler_(req, Responder(state));
   if (!result) {  // answered later, through the Responder
     c.awaiting = true;
+    c.awaited = state;
     return;
   }
   state->settle();  // copies the handler kept must not answer a second time
@@ -479,6 +484,7 @@ void Server::run() {
         queue(c, d.line);
         if (d.final && c.fd) {
           c.awaiting = false;
+          c.awaited.reset();
           process_input(c);  // requests that arrived meanwhile, in order
         }
       }
@@ -490,6 +496,9 @@ void Server::run() {
     }
     for (auto& c : clients_) {
       if (c->fd) write_client(*c);
+    }
+    for (auto& c : clients_) {
+      if (auto awaited = c->awaited.lock(); awaited && !c->fd) awaited->gone.store(true);
     }
     std::erase_if(clients_, [](const auto& c) { return !c->fd; });
     client_count_.store(clients_.size(), std::memory_order_relaxed);

@@ -39,6 +39,9 @@ class Responder {
   void progress(const nlohmann::json& data) const;
   /// \brief Sends the reply (a result or an error, as a handler's return value would be).
   void reply(const Result<nlohmann::json>& result) const;
+  /// \brief True once the client that sent the request has disconnected (its user pressed
+  /// Ctrl-C): a long job may stop, since nobody reads its reply. Any thread.
+  bool client_gone() const;
 
   struct State;  ///< shared by the copies (server.cpp)
   explicit Responder(std::shared_ptr<State> state) : state_(std::move(state)) {}
@@ -129,6 +132,7 @@ class Server {
     bool subscribed = false;
     bool closing = false;   ///< flush what is queued, then close
     bool awaiting = false;  ///< a request of this client waits for its Responder's reply
+    std::weak_ptr<Responder::State> awaited;  ///< that request's, told when the client goes
   };
   Server(std::filesystem::path path, bool owns_path, io::UniqueFd listen_fd,
          std::shared_ptr<Mailbox> mailbox, AsyncHandler handler, std::string version,

@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include "avatar/load.hpp"
+#include "transfer/fap.hpp"
 #include "render/gaze.hpp"
 
 namespace guise::pipeline {
@@ -211,6 +212,59 @@ const std::vector<transfer::UserExpression>& Pipeline::active_expressions() cons
   return profile_applies_ ? user_expressions_ : kNone;
 }
 
+void Pipeline::take_profile_neutral() {
+  user_neutral_->shape = profile_->neutral;
+  for (int e = 0; e < 2; ++e) {
+    neutral_openness_[e] = profile_->eye_openness[e];
+    neutral_gaze_[e] = {profile_->gaze[e][0], profile_->gaze[e][1]};
+  }
+  openness_samples_ = 1;
+  gaze_samples_ = {1, 1};
+  neutral_captured_ = true;
+}
+
+Result<void> Pipeline::start_expression_capture(std::vector<std::string> names,
+                                                ExpressionCaptureOptions options) {
+  if (names.empty()) {  // the avatar's keyframes, or the six the synthesis knows
+    for (const auto& k : avatar_->keyframes) names.push_back(k.name);
+    if (names.empty()) names.assign(transfer::kExpressions.begin(), transfer::kExpressions.end());
+  }
+  auto c = ExpressionCapture::create(std::move(names), options);
+  if (!c) return c.error();
+  expression_capture_ = std::move(*c);
+  return {};
+}
+
+void Pipeline::cancel_expression_capture() { expression_capture_.reset(); }
+
+std::vector<CaptureEvent> Pipeline::take_capture_events() {
+  std::vector<CaptureEvent> e;
+  e.swap(capture_events_);
+  return e;
+}
+
+void Pipeline::feed_expression_capture() {
+  std::array<cv::Point2f, 2> gaze;
+  for (int e = 0; e < 2; ++e) {
+    gaze[e] = face_.eyes[e].pupil_ok ? render_eye_frame(face_.eyes[e], e) : neutral_gaze_[e];
+  }
+  expression_capture_->add(face_, gaze, capture_events_);
+  if (!expression_capture_->finished()) return;
+  if (auto p = expression_capture_->result()) {
+    // The new profile is the user's from this frame on (the head's reference pose stays;
+    // with none yet, the next face takes the profile's neutral, as at a start).
+    const std::optional<transfer::UserNeutral> before = user_neutral_;
+    use_profile(*p);
+    if (before) {
+      user_neutral_ = before;
+      take_profile_neutral();
+      (void)transfer_.register_user(*user_neutral_, active_expressions());
+    }
+    captured_profile_ = std::move(*p);
+  }
+  expression_capture_.reset();
+}
+
 std::optional<UserProfile> Pipeline::take_captured_profile() {
   std::optional<UserProfile> p = std::move(captured_profile_);
   captured_profile_.reset();
@@ -363,6 +417,7 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
     switch_frames_ = std::max(0, settings_.switch_ease_frames);
     recalibrate();
   }
+  if (expression_capture_) feed_expression_capture();
   if (!face_.ok) {
     switch_frames_ = 0;
     ease_to_neutral();
@@ -372,17 +427,8 @@ Result<RenderedFrame> Pipeline::process(const CameraFrame& camera) {
   // first face on), then the calmest frames of the first seconds (NeutralCapture).
   if (!user_neutral_) {
     user_neutral_ = transfer::neutral_from(face_);
-    if (profile_ && profile_applies_) {
-      // The profile's neutral: no capture, the avatar follows the user's own rest at once.
-      user_neutral_->shape = profile_->neutral;
-      for (int e = 0; e < 2; ++e) {
-        neutral_openness_[e] = profile_->eye_openness[e];
-        neutral_gaze_[e] = {profile_->gaze[e][0], profile_->gaze[e][1]};
-      }
-      openness_samples_ = 1;
-      gaze_samples_ = {1, 1};
-      neutral_captured_ = true;
-    }
+    // The profile's neutral: no capture, the avatar follows the user's own rest at once.
+    if (profile_ && profile_applies_) take_profile_neutral();
     (void)transfer_.register_user(*user_neutral_, active_expressions());
   }
   if (!neutral_captured_) {

@@ -17,6 +17,7 @@
 #include "render/framing.hpp"
 #include "track/face_state.hpp"
 #include "track/tracker.hpp"
+#include "pipeline/expression_capture.hpp"
 #include "pipeline/profile.hpp"
 #include "transfer/transfer.hpp"
 
@@ -111,8 +112,21 @@ class Pipeline {
   void forget_profile();
   /// \brief The profile in use, if any.
   const std::optional<UserProfile>& profile() const { return profile_; }
-  /// \brief The profile a recalibrate(true) capture made, once, when it completes.
+  /// \brief The profile a recalibrate(true) capture or an expression capture made, once,
+  /// when it completes.
   std::optional<UserProfile> take_captured_profile();
+  /// \brief `guisectl calibrate --expressions`: the guided capture of the neutral face and
+  /// \p names (ExpressionCapture; none: the avatar's keyframes, or without any the six
+  /// basic expressions), on the frames processed from now on. When it succeeds,
+  /// its profile is used at once and handed out by take_captured_profile(); when it fails
+  /// (or is cancelled) nothing changes.
+  Result<void> start_expression_capture(std::vector<std::string> names,
+                                        ExpressionCaptureOptions options = {});
+  void cancel_expression_capture();
+  bool capturing_expressions() const { return expression_capture_.has_value(); }
+  /// \brief What the expression capture said since the last call (prompts, countdowns,
+  /// acceptances, refusals with their reasons, the end).
+  std::vector<CaptureEvent> take_capture_events();
 
   void set_deferred_detection(bool deferred) { deferred_detection_ = deferred; }
   bool needs_detection() const { return tracker_.needs_detection(); }
@@ -173,6 +187,9 @@ class Pipeline {
   void drive_from_face(const track::FaceState& face);
   /// The profile's expressions while it applies to the tracked person, else none.
   const std::vector<transfer::UserExpression>& active_expressions() const;
+  /// The profile's neutral shape, lids and gaze replace the user's (user_neutral_ set).
+  void take_profile_neutral();
+  void feed_expression_capture();
   void ease_to_neutral();
 
   Settings settings_;
@@ -195,6 +212,8 @@ class Pipeline {
   std::vector<transfer::UserExpression> user_expressions_;  ///< the profile's, for the transfer
   bool save_capture_ = false;              ///< recalibrate(true) is capturing
   std::optional<UserProfile> captured_profile_;
+  std::optional<ExpressionCapture> expression_capture_;
+  std::vector<CaptureEvent> capture_events_;
   std::array<float, 2> neutral_openness_{0.3f, 0.3f};
   int openness_samples_ = 0;
   /// The user's resting pupil position (render eye frame) over the same calm frames, so

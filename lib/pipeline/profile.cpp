@@ -250,6 +250,12 @@ Result<void> save_profile(const UserProfile& profile, const fs::path& path) {
   return {};
 }
 
+Result<void> check_profile_target(const fs::path& path) {
+  auto regular = check_regular(path, "replace");
+  if (!regular) return regular.error();
+  return {};
+}
+
 Result<void> remove_profile(const fs::path& path) {
   auto regular = check_regular(path, "remove");
   if (!regular) return regular.error();

@@ -55,6 +55,9 @@ Result<UserProfile> load_profile(const std::filesystem::path& path);
 /// (and touches nothing) when \p path is a folder, a device, a link or anything but a
 /// regular file; creates the folder when it is missing.
 Result<void> save_profile(const UserProfile& profile, const std::filesystem::path& path);
+/// \brief Whether save_profile() may write \p path: refused when it is a folder, a device,
+/// a link or anything but a regular file (checked before a long capture starts).
+Result<void> check_profile_target(const std::filesystem::path& path);
 /// \brief Removes the profile at \p path (nothing to do when there is none); refuses
 /// anything but a regular file.
 Result<void> remove_profile(const std::filesystem::path& path);

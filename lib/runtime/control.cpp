@@ -27,12 +27,6 @@ bool is_safe_avatar_name(const std::string& name) {
 
 namespace {
 
-/// Refused rather than ignored: a client must not believe expressions were recorded.
-constexpr std::string_view kNoExpressionCapture =
-    "calibrate --expressions is not available yet: this version captures only the neutral "
-    "face (run calibrate without it); recording the avatar's keyframe expressions is "
-    "planned";
-
 Error unsafe_name(const std::string& name) {
   return make_error(Errc::kInvalidArgument,
                     fmt::format("'{}' is not an avatar name (letters, digits, '.', '_', '-'; no "
@@ -237,7 +231,16 @@ Reply avatar_import(const Call& c) {
 
 Reply calibrate(const Call& c) {
   if (!c.a.empty() && c.a[0] == "--expressions") {
-    return make_error(Errc::kUnsupported, std::string(kNoExpressionCapture));
+    // Answered when the capture ends; progress events carry each prompt meanwhile.
+    const ipc::Responder later = c.later;
+    Engine::CaptureClient client{[later](const nlohmann::json& d) { later.progress(d); },
+                                 [later](const Result<nlohmann::json>& r) { later.reply(r); },
+                                 [later] { return later.client_gone(); }};
+    std::vector<std::string> names(c.a.begin() + 1, c.a.end());
+    if (auto r = c.s->engine.capture_expressions(std::move(names), std::move(client)); !r) {
+      return r.error();
+    }
+    return std::nullopt;
   }
   if (!c.a.empty() && c.a[0] == "--reset") {
     if (auto r = c.s->engine.reset_profile(); !r) return r.error();
@@ -247,7 +250,8 @@ Reply calibrate(const Call& c) {
   }
   if (!c.a.empty()) {
     return make_error(Errc::kInvalidArgument,
-                      fmt::format("calibrate: unknown argument '{}'; usage: calibrate [--reset]",
+                      fmt::format("calibrate: unknown argument '{}'; usage: calibrate [--reset | "
+                                  "--expressions [NAME...]]",
                                   c.a[0]));
   }
   c.s->engine.recalibrate();

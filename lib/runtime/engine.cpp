@@ -274,6 +274,33 @@ void Engine::process_loop() {
       spdlog::info("calibrate --reset: the profile is removed; capturing the neutral face "
                    "from the next calm frames");
     }
+    {
+      std::optional<PendingCapture> capture;
+      {
+        std::lock_guard lock(pending_mutex_);
+        capture.swap(pending_capture_);
+      }
+      if (capture) {
+        if (auto r = pipeline_->start_expression_capture(std::move(capture->names)); !r) {
+          capture_active_.store(false);
+          capture->client.done(r.error());
+        } else {
+          capture_client_ = std::move(capture->client);
+          capture_failure_.clear();
+          set_profile_state("capturing", nullptr, "");
+          spdlog::info("calibrate --expressions: the guided capture starts");
+        }
+      }
+    }
+    if (capture_client_ && capture_client_->gone()) {
+      // Ctrl-C in guisectl: nobody follows the prompts any more; the old profile stays.
+      pipeline_->cancel_expression_capture();
+      (void)pipeline_->take_capture_events();
+      capture_client_.reset();
+      capture_active_.store(false);
+      set_profile_state(pipeline_->profile() ? "in use" : "none", pipeline_->profile() ? &*pipeline_->profile() : nullptr, "");
+      spdlog::info("calibrate --expressions: cancelled (the client went); the profile is unchanged");
+    }
     if (recalibrate_.exchange(false)) {
       const bool save = !options_.profile.empty();
       pipeline_->recalibrate(save);
@@ -324,7 +351,7 @@ void Engine::process_loop() {
       camera_slot_.done();
       const auto& face = pipeline_->face();
       note_tracking(face.ok, face.reason);
-      save_captured_profile();
+      drive_capture(save_captured_profile());
       if ((pipeline_->needs_detection() || pipeline_->wants_switch_check()) &&
           !detect_in_flight_.load()) {
         pipeline_->tracking_image().copyTo(detect_image_);  // reuses the buffer
@@ -698,20 +725,83 @@ void Engine::load_profile_at_start() {
   }
 }
 
-void Engine::save_captured_profile() {
+std::optional<Result<void>> Engine::save_captured_profile() {
   auto p = pipeline_->take_captured_profile();
-  if (!p) return;
+  if (!p) return std::nullopt;
   // Once per calibrate; the output thread goes on repeating the newest frame meanwhile.
   if (auto r = pipeline::save_profile(*p, options_.profile); !r) {
-    spdlog::error("calibrate: the new neutral face is in use but not saved: {}",
-                  r.error().message);
+    spdlog::error("calibrate: the new profile is in use but not saved: {}", r.error().message);
     set_profile_state("unsaved", &*p, r.error().message);
     emit("calibrated", {{"saved", false}, {"problem", r.error().message}});
-    return;
+    return Result<void>(r.error());
   }
-  spdlog::info("calibrate: the neutral face is captured and saved in {}", options_.profile.string());
+  spdlog::info("calibrate: the {} captured and saved in {}",
+               p->expressions.empty() ? "neutral face is"
+                                      : fmt::format("neutral face and {} expression{} are",
+                                                    p->expressions.size(),
+                                                    p->expressions.size() == 1 ? "" : "s"),
+               options_.profile.string());
   set_profile_state("in use", &*p, "");
   emit("calibrated", {{"saved", true}, {"profile", options_.profile.string()}});
+  return Result<void>();
+}
+
+void Engine::drive_capture(const std::optional<Result<void>>& saved) {
+  if (!capture_client_) return;
+  for (const pipeline::CaptureEvent& e : pipeline_->take_capture_events()) {
+    nlohmann::json d = {{"stage", pipeline::to_string(e.kind)}, {"step", e.step},
+                        {"index", e.index}, {"steps", e.steps}, {"attempt", e.attempt},
+                        {"message", e.message}};
+    if (e.kind == pipeline::CaptureEvent::Kind::kPrepare ||
+        e.kind == pipeline::CaptureEvent::Kind::kHold) {
+      d["seconds_left"] = e.seconds_left;
+    }
+    if (e.kind == pipeline::CaptureEvent::Kind::kFailed) capture_failure_ = e.message;
+    if (e.kind == pipeline::CaptureEvent::Kind::kRefused) {
+      spdlog::info("calibrate --expressions: {} refused: {}", e.step, e.message);
+    }
+    capture_client_->progress(d);
+  }
+  if (pipeline_->capturing_expressions()) return;
+  Result<nlohmann::json> reply = nlohmann::json::object();
+  if (saved && *saved) {
+    nlohmann::json names = nlohmann::json::array();
+    if (const auto& p = pipeline_->profile()) {
+      for (const auto& x : p->expressions) names.push_back(x.name);
+    }
+    reply = nlohmann::json{{"saved", true}, {"profile", options_.profile.string()},
+                           {"expressions", names}};
+  } else if (saved) {
+    reply = make_error(Errc::kIo, fmt::format("the capture is in use but not saved: {}",
+                                              saved->error().message));
+  } else {
+    if (pipeline_->profile()) set_profile_state("in use", &*pipeline_->profile(), "");
+    else set_profile_state("none", nullptr, "");
+    reply = make_error(Errc::kInvalidArgument,
+                       capture_failure_.empty() ? std::string("the capture ended without a profile")
+                                                : capture_failure_);
+  }
+  capture_client_->done(reply);
+  capture_client_.reset();
+  capture_active_.store(false);
+}
+
+Result<void> Engine::capture_expressions(std::vector<std::string> names, CaptureClient client) {
+  if (options_.profile.empty()) {
+    return make_error(Errc::kUnsupported,
+                      "calibrate --expressions: this guised keeps no profile (started with "
+                      "--profile \"\")");
+  }
+  if (!names.empty()) {  // checked here, so that a bad name is refused at once
+    if (auto c = pipeline::ExpressionCapture::create(names); !c) return c.error();
+  }
+  if (capture_active_.exchange(true)) {
+    return make_error(Errc::kBusy, "calibrate --expressions: a capture is already running; "
+                                   "finish it (or press Ctrl-C in its guisectl) first");
+  }
+  std::lock_guard lock(pending_mutex_);
+  pending_capture_ = PendingCapture{std::move(names), std::move(client)};
+  return {};
 }
 
 Result<void> Engine::reset_profile() {

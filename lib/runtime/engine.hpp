@@ -134,6 +134,19 @@ class Engine {
   /// \brief `calibrate --reset`: removes the profile file and captures the neutral face
   /// afresh. A path that is not a regular file is refused and left alone.
   Result<void> reset_profile();
+  /// \brief Who asked for an expression capture: told of each step (prompts, countdowns,
+  /// acceptances, refusals), then once of the end; asked whether it is still there.
+  struct CaptureClient {
+    std::function<void(const nlohmann::json&)> progress;
+    std::function<void(const Result<nlohmann::json>&)> done;
+    std::function<bool()> gone;
+  };
+  /// \brief `calibrate --expressions [NAME...]`: the guided capture of the neutral face and
+  /// \p names (none: the avatar's keyframes, or the six basic expressions) on the
+  /// processing thread. Completed, the profile is saved and used; failed, or cancelled
+  /// because the client went (Ctrl-C), the old profile stays. Refused at once for bad
+  /// names, with no profile file, or while another capture runs.
+  Result<void> capture_expressions(std::vector<std::string> names, CaptureClient client);
 
   const Counters& counters() const { return counters_; }
   std::string status_line() const;
@@ -152,7 +165,10 @@ class Engine {
   void note_tracking(bool ok, const std::string& reason);
   void load_profile_at_start();
   /// Saves a profile the pipeline's capture made (processing thread).
-  void save_captured_profile();
+  /// Nothing when there was none; else whether it was saved.
+  std::optional<Result<void>> save_captured_profile();
+  /// The expression capture's events to its client, and its end (processing thread).
+  void drive_capture(const std::optional<Result<void>>& saved);
   void set_profile_state(std::string state, const pipeline::UserProfile* p, std::string problem);
 
   Options options_;
@@ -212,6 +228,14 @@ class Engine {
   std::string avatar_name_;               ///< for status, guarded by pending_mutex_
   std::atomic<bool> recalibrate_{false};
   std::atomic<bool> forget_profile_{false};
+  struct PendingCapture {
+    std::vector<std::string> names;
+    CaptureClient client;
+  };
+  std::optional<PendingCapture> pending_capture_;  ///< guarded by pending_mutex_
+  std::optional<CaptureClient> capture_client_;    ///< processing thread only
+  std::string capture_failure_;                    ///< processing thread only
+  std::atomic<bool> capture_active_{false};
   /// What status says of the profile, guarded by pending_mutex_.
   struct ProfileState {
     std::string state = "off";  ///< off | none | in use | capturing | refused | unsaved

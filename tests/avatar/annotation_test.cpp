@@ -363,7 +363,7 @@ TEST_F(AnnotationSave, NeverReplacesAnotherPackageWithoutForce) {
 
 TEST_F(AnnotationSave, EditsAnExistingPackageKeepingWhatItDoesNotShow) {
   Avatar c = *make_builtin_avatar("cartoon", 256);
-  c.keyframes.push_back({"joy", c.landmarks});
+  c.keyframes = {{"joy", c.landmarks}};
   c.author = "A. Person";
   auto pkg = save_package(c, dir, "cartoon-copy");
   ASSERT_TRUE(pkg.ok()) << pkg.error().message;

@@ -63,7 +63,12 @@ TEST_F(PackageTest, SavedPackageLoadsBackUnchanged) {
   cartoon.background_colour = cv::Scalar(10, 20, 30);
   Keyframe k{"joy", cartoon.landmarks};
   k.landmarks(48, 1) -= 3;
-  cartoon.keyframes.push_back(k);
+  cartoon.keyframes.push_back(k);  // a second joy beside the built-in one: refused
+  auto twice = save_package(cartoon, dir / "avatars", "toon");
+  ASSERT_FALSE(twice.ok());
+  EXPECT_NE(twice.error().message.find("two keyframes are named 'joy'"), std::string::npos)
+      << twice.error().message;
+  cartoon.keyframes = {k};
   auto saved = save_package(cartoon, dir / "avatars", "toon");
   ASSERT_TRUE(saved.ok()) << saved.error().message;
   auto a = load_avatar("toon", dir / "avatars");

@@ -97,6 +97,34 @@ check "guised still runs" kill -0 "$pid"
 stop_daemon
 rmdir "$PROFILE"
 
+# The guided capture: a second one is refused while it runs; Ctrl-C in guisectl cancels it
+# and the old profile stays, byte for byte.
+cp "$T/good.json" "$PROFILE"
+start_daemon
+# (A background job of a script ignores SIGINT: the wrapper gives guisectl the terminal's
+# default, so that kill -INT is a real Ctrl-C.)
+python3 -c 'import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.argv[1], sys.argv[1:])' \
+  "$GUISECTL" calibrate --expressions joy surprise >"$T/capture.out" 2>"$T/capture.err" &
+capture=$!
+check "the guided capture prompts for the neutral face first" \
+  wait_for 20 grep -qF "[1/3] neutral: look at the camera with a relaxed, neutral face" "$T/capture.err"
+check "... with a countdown" wait_for 10 grep -qE "^  in [0-9]+\.\.\.$" "$T/capture.err"
+check "status: capturing" state_is capturing
+"$GUISECTL" calibrate --expressions joy 2>"$T/err"
+check "a second capture meanwhile: exit 1" test $? = 1
+check "... busy, saying why" grep -qF "busy: calibrate --expressions: a capture is already running" "$T/err"
+"$GUISECTL" calibrate --expressions neutral 2>"$T/err"
+check "a bad expression name is refused at once" grep -qF "'neutral' is not an expression name" "$T/err"
+kill -INT "$capture"
+wait "$capture" 2>/dev/null
+check "Ctrl-C: guised cancels the capture" \
+  wait_for 10 grep -qF "calibrate --expressions: cancelled (the client went); the profile is unchanged" "$T/daemon.log"
+check "... the old profile is left byte for byte" cmp -s "$PROFILE" "$T/good.json"
+check "... and in use again" state_is "in use"
+check "guised still runs" kill -0 "$pid"
+stop_daemon
+rm "$PROFILE"
+
 # Offline: replay --profile.
 "$GUISECTL" replay "$CLIP" --size 160x120 --quiet --out "$T/plain.y4m"
 "$GUISECTL" replay "$CLIP" --size 160x120 --quiet --profile "$T/good.json" --out "$T/profiled.y4m"
@@ -109,4 +137,14 @@ check "... and writing nothing" test ! -e "$T/bad.y4m"
 "$GUISECTL" replay "$CLIP" --quiet --profile "$T/none.json" --out "$T/bad.y4m" 2>"$T/err"
 check "replay --profile with a missing file: refused ($(cat "$T/err"))" \
   sh -c "grep -qF 'none.json' '$T/err' && [ ! -e '$T/bad.y4m' ]"
+# A profile made from a recording: the neutral face, or the guided capture timed on the
+# recording's frames (the 4 s clip ends before a second step could complete).
+"$GUISECTL" replay "$CLIP" --size 160x120 --quiet --out "$T/r.y4m" --save-profile "$T/from-clip.json"
+check "replay --save-profile saves the recording's neutral face" \
+  python3 -c "import json; p = json.load(open('$T/from-clip.json')); assert len(p['neutral']['shape']) == 68 and p['expressions'] == {}"
+"$GUISECTL" replay "$CLIP" --size 160x120 --quiet --out "$T/r.y4m" --save-profile "$T/short.json" \
+  --capture-expressions joy 2>"$T/err"
+check "replay --capture-expressions on a clip too short: exit 65" test $? = 65
+check "... saying the recording ended first" grep -qF "the recording ended before the capture completed; nothing was saved" "$T/err"
+check "... and saving nothing" test ! -e "$T/short.json"
 finish

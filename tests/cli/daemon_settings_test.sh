@@ -43,14 +43,14 @@ expect_refused "set log_level bogus is refused" '"bogus" is not one of trace' lo
 expect_refused "set background /dev/zero: not a regular image file" \
   '"/dev/zero" is a character device, not a regular image file' background /dev/zero
 
-# The protocol: calibrate takes no argument but the refused --expressions; ids stay exact.
+# The protocol: calibrate's arguments are checked at once; ids stay exact.
 timeout $((10 * WAIT_SCALE)) python3 - "$SOCK" >"$T/replies" <<'EOF'
 import json, socket, sys
 s = socket.socket(socket.AF_UNIX)
 s.connect(sys.argv[1])
 f = s.makefile("rwb")
 f.readline()
-for req in ['{"id":1,"cmd":"calibrate","args":["--expressions"]}',
+for req in ['{"id":1,"cmd":"calibrate","args":["--expressions","../x"]}',
             '{"id":2,"cmd":"calibrate","args":["--bogus"]}',
             '{"id":18446744073709551615,"cmd":"ping"}',
             '{"id":9223372036854775807,"cmd":"ping"}']:
@@ -58,8 +58,8 @@ for req in ['{"id":1,"cmd":"calibrate","args":["--expressions"]}',
     f.flush()
     print(f.readline().decode().strip())
 EOF
-check "calibrate --expressions: unsupported, not available yet" \
-  sh -c "sed -n 1p '$T/replies' | grep -q '\"code\":\"unsupported\",\"message\":\"calibrate --expressions is not available yet'"
+check "calibrate --expressions ../x: refused at once, naming the bad name" \
+  sh -c "sed -n 1p '$T/replies' | grep -q '\"code\":\"invalid-value\",\"message\":\"calibrate --expressions: .../x. is not an expression name'"
 check "calibrate --bogus: refused" \
   sh -c "sed -n 2p '$T/replies' | grep -q '\"code\":\"invalid-value\",\"message\":\"calibrate: unknown argument'"
 check "id 2^64-1 is refused, not echoed as -1" \

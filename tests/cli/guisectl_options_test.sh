@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# guisectl's own option checks (no daemon needed): replay's size and rate, calibrate's
-# unavailable --expressions, the log level; and every command's --help exits 0.
+# guisectl's own option checks (no daemon needed): replay's size, rate and profile
+# options, calibrate's exclusive options, the log level; and every command's --help exits 0.
 . "$(dirname "$0")/lib.sh"
 
 expect_usage() {  # expect_usage DESCRIPTION EXIT PATTERN guisectl-args...
@@ -27,8 +27,16 @@ expect_usage "replay --background /dev/zero: not a regular image file (was \"not
 check "replay --fps 240 is taken" test "$(probe "$T/ok.y4m" | cut -d, -f1-4)" = "64,48,yuv420p,240/1"
 
 # Refused before connecting (no daemon runs here: that would be exit 3).
-expect_usage "calibrate --expressions is refused as not available yet" 2 \
-  "calibrate: --expressions is not available yet" calibrate --expressions
+expect_usage "calibrate --expressions with --reset is refused" 2 "excludes" \
+  calibrate --expressions --reset
+expect_usage "replay --capture-expressions needs --save-profile" 64 \
+  "--capture-expressions needs --save-profile FILE" \
+  replay "$CLIP" --out "$T/x.y4m" --capture-expressions joy -q
+mkdir "$T/folder.json"
+expect_usage "replay --save-profile onto a folder is refused before the replay" 64 \
+  "--save-profile: $T/folder.json: is a folder, not a profile file" \
+  replay "$CLIP" --out "$T/x.y4m" --save-profile "$T/folder.json" -q
+check "... and writes no output" test ! -e "$T/x.y4m"
 expect_usage "calibrate --bogus is refused" 2 "not expected: --bogus" calibrate --bogus
 expect_usage "--log-level bogus is refused with the levels" 2 "bogus not in {trace,debug,info,warn,error,critical,off}" \
   --log-level bogus status

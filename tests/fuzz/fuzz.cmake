@@ -31,3 +31,5 @@ guise_fuzz(mjpeg SOURCES lib/core/mjpeg_decoder.cpp lib/core/error.cpp PKG fmt l
 guise_fuzz(avatar SOURCES lib/avatar/package.cpp lib/avatar/image_file.cpp lib/avatar/matte.cpp lib/core/error.cpp
            PKG fmt eigen3
            CFLAGS -I/usr/include/opencv4 LIBS -lopencv_core -lopencv_imgproc -lopencv_imgcodecs)
+# The user profile (lib/pipeline/profile.cpp parse_profile): profile.json, parsed from text.
+guise_fuzz(profile SOURCES lib/pipeline/profile.cpp lib/core/error.cpp PKG fmt eigen3 nlohmann_json)

@@ -2,6 +2,7 @@
 // Exit codes: 0 ok, 1 the daemon answered with an error, 2 usage, 3 cannot connect.
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <iostream>
 #include <memory>
 
@@ -93,6 +94,15 @@ void print_human(const std::string& cmd, const nlohmann::json& r) {
   if (cmd == "reload") {
     std::printf("reloaded %s\n", r.value("config", "").c_str());
   }
+  if (cmd == "calibrate") {
+    if (r.contains("saved")) {
+      std::string names = "neutral";
+      for (const auto& n : r.value("expressions", nlohmann::json::array())) names += ", " + n.get<std::string>();
+      std::printf("profile saved: %s (%s)\n", r.value("profile", "").c_str(), names.c_str());
+    } else if (r.contains("hint")) {
+      std::printf("%s\n", r.value("hint", "").c_str());
+    }
+  }
 }
 
 /// How long a request may go without an answer or a progress event.
@@ -101,8 +111,46 @@ constexpr std::chrono::seconds kReplyTimeout{10};
 /// progress events.
 constexpr std::chrono::minutes kImportTimeout{10};
 
+/// The guided capture sends a prompt or a countdown each second while the camera delivers;
+/// a camera that stalls sends nothing for a while.
+constexpr std::chrono::seconds kCaptureTimeout{60};
+
+using ProgressFn = std::function<void(const nlohmann::json&)>;
+
+// Progress of a slow command (an import's stages) goes to stderr, so --json output stays
+// one reply.
+void print_progress(const nlohmann::json& p) {
+  const std::string message = p.value("message", p.value("stage", ""));
+  if (!message.empty()) std::fprintf(stderr, "guisectl: %s ...\n", message.c_str());
+}
+
+// The guided capture's prompts: a line when a step starts, then its countdown, the hold
+// and what became of it.
+void print_capture(const nlohmann::json& p) {
+  const std::string stage = p.value("stage", ""), step = p.value("step", "");
+  const int left = p.value("seconds_left", 0);
+  if (stage == "prepare") {
+    static std::string shown;  // the step and attempt whose prompt is on screen
+    const std::string key = fmt::format("{}/{}", p.value("index", 0), p.value("attempt", 1));
+    if (key != shown) {
+      shown = key;
+      std::fprintf(stderr, "[%d/%d] %s: %s%s\n", p.value("index", 0) + 1, p.value("steps", 0),
+                   step.c_str(), p.value("message", "").c_str(),
+                   p.value("attempt", 1) > 1 ? fmt::format(" (try {})", p.value("attempt", 1)).c_str() : "");
+    }
+    std::fprintf(stderr, "  in %d...\n", left);
+  } else if (stage == "hold") {
+    std::fprintf(stderr, "  hold it: %d s\n", left);
+  } else if (stage == "accepted") {
+    std::fprintf(stderr, "  ok: %s (%s)\n", step.c_str(), p.value("message", "").c_str());
+  } else if (stage == "refused") {
+    std::fprintf(stderr, "  refused: %s; once more\n", p.value("message", "").c_str());
+  }
+}
+
 int run_request(const CommonArgs& c, const std::string& cmd, const std::vector<std::string>& args,
-                std::chrono::milliseconds timeout = kReplyTimeout) {
+                std::chrono::milliseconds timeout = kReplyTimeout,
+                const ProgressFn& progress = print_progress) {
   const auto path = socket_path(c);
   auto client = ipc::Client::connect(path);
   if (!client) {
@@ -112,11 +160,7 @@ int run_request(const CommonArgs& c, const std::string& cmd, const std::vector<s
                  client.error().message.c_str());
     return kExitCannotConnect;
   }
-  // Progress of a slow command goes to stderr, so --json output stays one reply.
-  auto reply = client->call(cmd, args, timeout, [](const nlohmann::json& p) {
-    const std::string message = p.value("message", p.value("stage", ""));
-    if (!message.empty()) std::fprintf(stderr, "guisectl: %s ...\n", message.c_str());
-  });
+  auto reply = client->call(cmd, args, timeout, progress);
   if (!reply) {
     std::fprintf(stderr, "guisectl: %s\n", reply.error().message.c_str());
     return kExitCannotConnect;
@@ -214,22 +258,25 @@ void add_control(CLI::App& app, int& exit_code) {
         "calibrate", "capture your neutral face again (look at the camera, relaxed) and save it "
                      "in your profile, used from the first frame on at every start");
     auto common = std::make_shared<CommonArgs>();
-    auto expressions = std::make_shared<bool>(false);
+    auto expressions = std::make_shared<std::vector<std::string>>();
     auto reset = std::make_shared<bool>(false);
     add_common(cmd, *common);
     cmd->add_flag("--reset", *reset,
                   "remove your profile ($XDG_DATA_HOME/guise/profile.json): the neutral face is "
                   "captured afresh at each start");
-    cmd->add_flag("--expressions", *expressions,
-                  "record the avatar's keyframe expressions: not available yet (refused)");
+    auto* x = cmd->add_option("--expressions", *expressions,
+                              "guided capture: your neutral face, then each expression NAME "
+                              "(default: the avatar's keyframes, e.g. joy surprise anger), "
+                              "about 3.5 s each with a prompt and a countdown; Ctrl-C stops "
+                              "and keeps the old profile")
+                  ->expected(0, 16)
+                  ->type_name("[NAME...]");
+    x->excludes(cmd->get_option("--reset"));
     cmd->callback([=, &exit_code] {
-      if (*expressions) {
-        // Refused here, before the daemon is asked: accepting it would suggest the
-        // expressions were recorded.
-        std::fprintf(stderr,
-                     "guisectl calibrate: --expressions is not available yet: this version "
-                     "captures only the neutral face; run `guisectl calibrate` without it\n");
-        exit_code = kExitUsage;
+      if (cmd->count("--expressions") > 0) {
+        std::vector<std::string> args{"--expressions"};
+        args.insert(args.end(), expressions->begin(), expressions->end());
+        exit_code = run_request(*common, "calibrate", args, kCaptureTimeout, print_capture);
         return;
       }
       if (*reset) {

@@ -31,6 +31,9 @@ struct ReplayArgs {
   std::string framing = "portrait";
   std::string background = "auto";
   std::string profile;  ///< a user profile (docs/profile.md); empty: none
+  std::string save_profile;              ///< where the capture from the recording goes
+  std::vector<std::string> expressions;  ///< with --capture-expressions: the guided capture
+  bool capture_expressions = false;
   int fps = 30;
   bool quiet = false;
 };
@@ -86,6 +89,24 @@ int run_replay(const ReplayArgs& a) {
   auto pipe = pipeline::Pipeline::create(settings);
   if (!pipe) return report(pipe.error());
   if (profile) (*pipe)->use_profile(std::move(*profile));
+  // A profile from the recording, as `guisectl calibrate` makes one from the camera: the
+  // neutral face (from its first calm seconds), or the guided capture from its first frame.
+  if (!a.save_profile.empty()) {
+    if (auto r = pipeline::check_profile_target(a.save_profile); !r) {
+      return report(make_error(r.error().code, fmt::format("--save-profile: {}", r.error().message)));
+    }
+    if (a.capture_expressions) {
+      if (auto r = (*pipe)->start_expression_capture(a.expressions); !r) return report(r.error());
+    } else {
+      (*pipe)->recalibrate(true);
+    }
+  } else if (a.capture_expressions) {
+    return report(make_error(Errc::kInvalidArgument,
+                             "--capture-expressions needs --save-profile FILE: where the "
+                             "captured profile goes"));
+  }
+  std::optional<pipeline::UserProfile> made;
+  std::string capture_failure;
   auto source = io::open_source("replay:" + a.input, {});
   if (!source) return report(source.error());
   auto sink = io::open_y4m_sink(io::Spec{"y4m", a.out, {}}, settings.output);
@@ -105,6 +126,17 @@ int run_replay(const ReplayArgs& a) {
     }
     auto out = (*pipe)->process(*frame);
     if (!out) return report(out.error());
+    for (const pipeline::CaptureEvent& e : (*pipe)->take_capture_events()) {
+      if (e.kind == pipeline::CaptureEvent::Kind::kFailed) capture_failure = e.message;
+      const bool told = e.kind == pipeline::CaptureEvent::Kind::kAccepted ||
+                        e.kind == pipeline::CaptureEvent::Kind::kRefused;
+      if (told && !a.quiet) {
+        std::fprintf(stderr, "%sguisectl replay: frame %llu: %s %s: %s\n", progress ? "\r" : "",
+                     static_cast<unsigned long long>(n), e.step.c_str(), to_string(e.kind),
+                     e.message.c_str());
+      }
+    }
+    if (auto p = (*pipe)->take_captured_profile(); p && !made) made = std::move(p);
     if (auto w = (*sink)->write(*out); !w) return report(w.error());
     ++n;
     if (progress && n % 30 == 0) {
@@ -117,6 +149,26 @@ int run_replay(const ReplayArgs& a) {
   if (!a.quiet) {
     std::fprintf(stderr, "%sguisectl replay: %llu frames -> %s\n", progress ? "\r" : "",
                  static_cast<unsigned long long>(n), a.out.c_str());
+  }
+  if (!a.save_profile.empty()) {
+    if (!made) {
+      return report(make_error(
+          Errc::kCorrupt,
+          capture_failure.empty()
+              ? fmt::format("--save-profile {}: the recording ended before the capture "
+                            "completed; nothing was saved", a.save_profile)
+              : fmt::format("--save-profile {}: {}", a.save_profile, capture_failure)));
+    }
+    if (auto r = pipeline::save_profile(*made, a.save_profile); !r) return report(r.error());
+    if (!a.quiet) {
+      std::fprintf(stderr, "guisectl replay: profile (neutral%s) -> %s\n",
+                   [&] {
+                     std::string x;
+                     for (const auto& e : made->expressions) x += ", " + e.name;
+                     return x;
+                   }().c_str(),
+                   a.save_profile.c_str());
+    }
   }
   return 0;
 }
@@ -144,8 +196,22 @@ void add_replay(CLI::App& app, int& exit_code) {
   cmd->add_option("--profile", args->profile,
                   "a user profile (such as ~/.local/share/guise/profile.json): its neutral face "
                   "from the first frame on instead of one captured from the recording");
+  cmd->add_option("--save-profile", args->save_profile,
+                  "capture a profile from the recording and save it here: its neutral face "
+                  "(from the first calm seconds) or, with --capture-expressions, the guided "
+                  "capture from its first frame");
+  auto* x = cmd->add_option("--capture-expressions", args->expressions,
+                            "with --save-profile: the guided capture of the neutral face and "
+                            "each NAME (default: the avatar's keyframes), timed on the "
+                            "recording's frames as on a camera's")
+                ->expected(0, 16)
+                ->type_name("[NAME...]");
+  (void)x;
   cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
-  cmd->callback([args, &exit_code] { exit_code = run_replay(*args); });
+  cmd->callback([args, cmd, &exit_code] {
+    args->capture_expressions = cmd->count("--capture-expressions") > 0;
+    exit_code = run_replay(*args);
+  });
 }
 
 }  // namespace
