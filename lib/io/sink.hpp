@@ -43,6 +43,11 @@ class Sink {
   virtual Result<void> close() { return {}; }
   /// \brief Its state now; thread-safe (the control thread asks while the output writes).
   virtual SinkStatus status() const { return {}; }
+  /// \brief A line of text for the user's own eyes (the guided capture's prompt), shown
+  /// over the frames written from now on by the sinks a person watches (the preview
+  /// window); "" removes it. The virtual cameras ignore it: callers never see it. Called
+  /// from the thread that writes.
+  virtual void set_caption(const std::string& text) { (void)text; }
 };
 
 }  // namespace guise::io

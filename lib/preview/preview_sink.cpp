@@ -14,6 +14,25 @@
 namespace guise::io {
 namespace {
 
+// A caption in a darkened band along the bottom, as large as fits (the guided capture's
+// prompt on the preview; never on a camera's frames).
+void draw_caption(cv::Mat& bgr, const std::string& text) {
+  const int band = std::max(20, bgr.rows / 10);
+  cv::Mat strip = bgr(cv::Rect(0, bgr.rows - band, bgr.cols, band));
+  strip.convertTo(strip, -1, 0.3);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  double scale = band / 40.0;
+  int base = 0;
+  cv::Size size = cv::getTextSize(text, font, scale, 1, &base);
+  if (size.width > bgr.cols - 8) {
+    scale *= static_cast<double>(bgr.cols - 8) / size.width;
+    size = cv::getTextSize(text, font, scale, 1, &base);
+  }
+  const int thickness = std::max(1, static_cast<int>(scale * 2));
+  cv::putText(bgr, text, {4, bgr.rows - (band - size.height) / 2}, font, scale,
+              cv::Scalar(255, 255, 255), thickness, cv::LINE_AA);
+}
+
 constexpr int kMaxWindowWidth = 1280;  // larger outputs are shown scaled down
 constexpr int kMaxWindowHeight = 720;
 constexpr double kEventWaitS = 0.1;     // also the longest a close takes to notice
@@ -193,11 +212,14 @@ Result<void> PreviewSink::write(const RenderedFrame& frame) {
   {
     std::lock_guard lock(mutex_);
     bgr.copyTo(pending_);  // same size: no allocation
+    if (!caption_.empty()) draw_caption(pending_, caption_);
     has_pending_ = true;
   }
   wake();
   return {};
 }
+
+void PreviewSink::set_caption(const std::string& text) { caption_ = text; }
 
 std::string PreviewSink::description() const {
   std::lock_guard lock(mutex_);

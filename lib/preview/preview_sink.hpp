@@ -38,6 +38,8 @@ class PreviewSink final : public Sink {
 
   Result<void> write(const RenderedFrame& frame) override;
   std::string description() const override;
+  /// \brief Drawn in a darkened band along the bottom of each frame written after it.
+  void set_caption(const std::string& text) override;
 
   /// \brief True once the window was closed (by the user or request_close()).
   bool closed() const { return closed_.load(); }
@@ -63,6 +65,7 @@ class PreviewSink final : public Sink {
   bool started_ = false;  // init finished (ok or not)
   std::string init_error_;
   cv::Mat pending_;  // written by write(), swapped with shown_ by the GL thread
+  std::string caption_;  // the writer's thread only
   bool has_pending_ = false;
   bool snapshot_wanted_ = false;
   bool snapshot_ready_ = false;

@@ -298,6 +298,7 @@ void Engine::process_loop() {
       (void)pipeline_->take_capture_events();
       capture_client_.reset();
       capture_active_.store(false);
+      set_caption("");
       set_profile_state(pipeline_->profile() ? "in use" : "none", pipeline_->profile() ? &*pipeline_->profile() : nullptr, "");
       spdlog::info("calibrate --expressions: cancelled (the client went); the profile is unchanged");
     }
@@ -412,6 +413,7 @@ void Engine::output_loop() {
   TimestampNs next_watchdog = 0;
   OutputTicks ticks(period, clock_.now());
   std::uint64_t last_sequence = ~0ULL;
+  std::uint64_t caption_seen = 0;
   while (!stop_.load()) {
     clock_.sleep_until(ticks.next());
     std::optional<RenderedFrame> frame = output_slot_.peek();
@@ -421,8 +423,18 @@ void Engine::output_loop() {
       const TimestampNs requested = switch_requested_ns_.load();
       const bool switch_done = requested != 0 && switch_sequence_.load() != 0 &&
                                frame->sequence() >= switch_sequence_.load();
+      // A new caption (the guided capture's prompt), read before the sinks' lock.
+      std::optional<std::string> caption;
+      if (const std::uint64_t v = caption_version_.load(); v != caption_seen) {
+        caption_seen = v;
+        std::lock_guard lock(pending_mutex_);
+        caption = caption_;
+      }
       {
         std::lock_guard sinks_lock(sinks_mutex_);
+        if (caption) {
+          for (SinkSlot& s : sinks_) s.sink->set_caption(*caption);
+        }
         for (SinkSlot& s : sinks_) {
           if (s.ended) continue;
           if (auto r = s.sink->write(*frame); !r) {
@@ -757,6 +769,14 @@ void Engine::drive_capture(const std::optional<Result<void>>& saved) {
       d["seconds_left"] = e.seconds_left;
     }
     if (e.kind == pipeline::CaptureEvent::Kind::kFailed) capture_failure_ = e.message;
+    using K = pipeline::CaptureEvent::Kind;
+    const std::string head = fmt::format("[{}/{}] {}", e.index + 1, e.steps, e.step);
+    switch (e.kind) {
+      case K::kPrepare: set_caption(fmt::format("{}: {} - {}", head, e.message, e.seconds_left)); break;
+      case K::kHold: set_caption(fmt::format("{}: hold it - {}", head, e.seconds_left)); break;
+      case K::kRefused: set_caption(fmt::format("{}: once more - {}", head, e.message)); break;
+      default: break;
+    }
     if (e.kind == pipeline::CaptureEvent::Kind::kRefused) {
       spdlog::info("calibrate --expressions: {} refused: {}", e.step, e.message);
     }
@@ -784,6 +804,16 @@ void Engine::drive_capture(const std::optional<Result<void>>& saved) {
   capture_client_->done(reply);
   capture_client_.reset();
   capture_active_.store(false);
+  set_caption("");
+}
+
+void Engine::set_caption(std::string text) {
+  {
+    std::lock_guard lock(pending_mutex_);
+    if (caption_ == text) return;
+    caption_ = std::move(text);
+  }
+  caption_version_.fetch_add(1);
 }
 
 Result<void> Engine::capture_expressions(std::vector<std::string> names, CaptureClient client) {

@@ -236,6 +236,11 @@ class Engine {
   std::optional<CaptureClient> capture_client_;    ///< processing thread only
   std::string capture_failure_;                    ///< processing thread only
   std::atomic<bool> capture_active_{false};
+  /// The capture's prompt for the preview window (Sink::set_caption), guarded by
+  /// pending_mutex_; the output thread hands it to the sinks when the version moves.
+  std::string caption_;
+  std::atomic<std::uint64_t> caption_version_{0};
+  void set_caption(std::string text);
   /// What status says of the profile, guarded by pending_mutex_.
   struct ProfileState {
     std::string state = "off";  ///< off | none | in use | capturing | refused | unsaved

@@ -12,6 +12,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/core.hpp>
 
 #include "io/devices.hpp"
@@ -137,6 +138,30 @@ TEST_F(PreviewSinkTest, ShowsTheFrame) {
   expect_pixel(*shot, 80, 120, {0, 0, 255});   // red, left
   expect_pixel(*shot, 240, 120, {255, 0, 0});  // blue, right
   expect_pixel(*shot, 160, 10, {0, 255, 0});   // green band at the top
+}
+
+// The guided capture's prompt: a caption in a dark band along the bottom of the preview
+// (the cameras never get it), removed again with "".
+TEST_F(PreviewSinkTest, ShowsACaptionUntilItIsRemoved) {
+  auto sink = PreviewSink::open(format());
+  ASSERT_TRUE(sink.ok()) << sink.error().message;
+  BufferPool pool(320, 240, CV_8UC3, 2);
+  (*sink)->set_caption("[2/3] joy: smile broadly - 2");
+  ASSERT_TRUE((*sink)->write(pattern_frame(pool)).ok());
+  auto shot = (*sink)->snapshot(kSnapshotTimeout);
+  ASSERT_TRUE(shot.ok()) << shot.error().message;
+  const cv::Mat band = (*shot)(cv::Rect(0, 240 - 24, 320, 24));
+  cv::Mat grey;
+  cv::cvtColor(band, grey, cv::COLOR_BGR2GRAY);
+  EXPECT_GT(cv::countNonZero(grey > 200), 50) << "white text in the band";
+  EXPECT_GT(cv::countNonZero(grey < 40), 2000) << "on a dark band";
+  expect_pixel(*shot, 80, 120, {0, 0, 255});  // the picture above it as it was
+  (*sink)->set_caption("");
+  ASSERT_TRUE((*sink)->write(pattern_frame(pool)).ok());
+  shot = (*sink)->snapshot(kSnapshotTimeout);
+  ASSERT_TRUE(shot.ok());
+  expect_pixel(*shot, 80, 230, {0, 0, 255});
+  expect_pixel(*shot, 240, 230, {255, 0, 0});
 }
 
 TEST_F(PreviewSinkTest, ClosingTheWindowEndsTheSinkOnly) {

@@ -3,9 +3,12 @@
 // (a frame written, an event sent), with a generous deadline; nothing sleeps for timing.
 #include "runtime/engine.hpp"
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <filesystem>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -88,6 +91,23 @@ class RecordingSink final : public io::Sink {
     return {};
   }
   std::string description() const override { return "recording"; }
+  void set_caption(const std::string& text) override {
+    {
+      std::lock_guard lock(mutex_);
+      if (std::this_thread::get_id() != writer_ && writer_ != std::thread::id()) ++foreign_captions_;
+      captions_.push_back(text);
+    }
+    cv_.notify_all();
+  }
+  std::vector<std::string> captions() const {
+    std::lock_guard lock(mutex_);
+    return captions_;
+  }
+  int foreign_captions() const {
+    std::lock_guard lock(mutex_);
+    return foreign_captions_;
+  }
+  const std::vector<std::string>& captions_locked() const { return captions_; }
   io::SinkStatus status() const override {
     std::unique_lock lock(mutex_);
     if (std::this_thread::get_id() != writer_ && hold_status_) {
@@ -140,6 +160,8 @@ class RecordingSink final : public io::Sink {
   std::thread::id writer_;
   bool hold_status_ = false;
   mutable int held_ = 0;
+  std::vector<std::string> captions_;
+  int foreign_captions_ = 0;
 };
 
 struct Rig {
@@ -150,7 +172,7 @@ struct Rig {
   std::condition_variable events_cv;
   std::vector<std::string> events;
 
-  explicit Rig(const std::string& avatar) {
+  explicit Rig(const std::string& avatar, std::filesystem::path profile = {}) {
     config::Config c;
     c.output.width = 320;
     c.output.height = 240;
@@ -165,7 +187,9 @@ struct Rig {
     Engine::Endpoints endpoints;
     endpoints.source = std::move(src);
     endpoints.sinks.push_back(std::move(rec));
-    auto e = Engine::create({c, "gated", {"recording"}, 0}, std::move(endpoints));
+    Engine::Options options{c, "gated", {"recording"}, 0};
+    options.profile = std::move(profile);
+    auto e = Engine::create(std::move(options), std::move(endpoints));
     if (!e) {
       ADD_FAILURE() << e.error().message;
       return;
@@ -253,6 +277,57 @@ TEST(Engine, AnAvatarIsHandedOverBetweenTwoFrames) {
     robot_frames += is_robot;
   }
   EXPECT_GE(robot_frames, 3) << "the switch frame and the two camera frames after it";
+}
+
+// The guided capture's prompt reaches the sinks as a caption (the preview shows it, the
+// cameras ignore it), set by the output thread; a client that goes cancels the capture
+// and the caption is removed.
+TEST(Engine, TheGuidedCapturePromptsOnTheSinksAndEndsWhenTheClientGoes) {
+  const std::filesystem::path dir = test::temp_dir("engine-capture");
+  Rig rig("mask", dir / "profile.json");
+  ASSERT_TRUE(rig.engine);
+  std::atomic<bool> gone{false};
+  std::mutex m;
+  std::vector<nlohmann::json> progress;
+  std::optional<Result<nlohmann::json>> done;
+  Engine::CaptureClient client{
+      [&](const nlohmann::json& d) {
+        std::lock_guard lock(m);
+        progress.push_back(d);
+      },
+      [&](const Result<nlohmann::json>& r) {
+        std::lock_guard lock(m);
+        done = r;
+      },
+      [&] { return gone.load(); }};
+  auto second = client;
+  ASSERT_TRUE(rig.engine->capture_expressions({"joy"}, std::move(client)).ok());
+  auto busy = rig.engine->capture_expressions({"joy"}, std::move(second));
+  ASSERT_FALSE(busy.ok());
+  EXPECT_EQ(busy.error().code, Errc::kBusy);
+  ASSERT_TRUE(rig.next_frame());
+  ASSERT_TRUE(rig.next_frame());
+  EXPECT_TRUE(rig.sink->wait([&] {
+    const auto& c = rig.sink->captions_locked();
+    return !c.empty() && c.back().rfind("[1/2] neutral: look at the camera", 0) == 0;
+  })) << "the prompt reaches the sink";
+  {
+    std::lock_guard lock(m);
+    ASSERT_FALSE(progress.empty());
+    EXPECT_EQ(progress[0]["stage"], "prepare");
+    EXPECT_EQ(progress[0]["step"], "neutral");
+    EXPECT_FALSE(done);
+  }
+  EXPECT_EQ(rig.engine->status_json()["profile"]["state"], "capturing");
+  gone.store(true);  // Ctrl-C in guisectl
+  EXPECT_TRUE(rig.sink->wait([&] {
+    const auto& c = rig.sink->captions_locked();
+    return !c.empty() && c.back().empty();
+  })) << "the caption is removed";
+  EXPECT_EQ(rig.sink->foreign_captions(), 0) << "only the output thread sets captions";
+  EXPECT_EQ(rig.engine->status_json()["profile"]["state"], "none");
+  EXPECT_FALSE(std::filesystem::exists(dir / "profile.json")) << "nothing is saved";
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Engine, TheOutputClockNeverWaitsForTheControlThread) {
