@@ -115,10 +115,12 @@ set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN
 # The PipeWire camera with real parts on the host (tests/e2e/pipewire/run): a private
 # session (D-Bus, pipewire, wireplumber, the camera portal), GStreamer, Chromium and
 # Firefox ESR as consumers, faults; ~1 min here. Skipped (77) without the packages. The
-# TIMEOUT is its waits at speed factor 4.
+# TIMEOUT is its waits at speed factor 4. RUN_SERIAL: its consumer must see >= 29 of 30
+# fps, a real-time throughput that a test beside it takes away (beside e2e.deb's
+# mmdebstrap, at load 3.3, the consumer got 27.3 fps with no frame lost).
 add_test(NAME e2e.pipewire COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/pipewire/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.pipewire PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 900
-                     SKIP_RETURN_CODE 77 LABELS e2e)
+                     RUN_SERIAL TRUE SKIP_RETURN_CODE 77 LABELS e2e)
 # The Debian package installed by apt into a fresh Debian 12 root (tests/e2e/deb/run,
 # docs/packaging.md): skipped (77) without root, mmdebstrap or the registry. The TIMEOUT
 # covers a new day's base root and downloads; a cached run takes a few minutes.
