@@ -5,7 +5,9 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -299,6 +301,10 @@ Result<Avatar> parse_package(const std::string& text, const fs::path& dir, const
     const json& k = j["keyframes"];
     if (!k.is_object()) return c.fail("/keyframes", "expected {\"NAME\": [68 [x, y] points], ...}");
     for (const auto& [kname, pts] : k.items()) {
+      if (!valid_keyframe_name(kname)) {
+        return c.fail("/keyframes/" + kname,
+                      "a keyframe name is 1-64 letters, digits, '-' or '_' (like joy, surprise)");
+      }
       auto l = landmarks_at(c, pts, "/keyframes/" + kname, size);
       if (!l) return l.error();
       a.keyframes.push_back({kname, *l});
@@ -376,6 +382,12 @@ std::string package_json(const Avatar& a, const std::string& image_file) {
   return j.dump(1) + "\n";
 }
 
+bool valid_keyframe_name(std::string_view name) {
+  return !name.empty() && name.size() <= 64 && std::all_of(name.begin(), name.end(), [](char ch) {
+    return std::isalnum(static_cast<unsigned char>(ch)) || ch == '-' || ch == '_';
+  });
+}
+
 bool valid_package_name(std::string_view name) {
   if (name.empty() || name.size() > 64 || name[0] == '.') return false;
   for (char ch : name) {
@@ -402,6 +414,11 @@ Result<fs::path> save_package(const Avatar& a, const fs::path& user_dir, std::st
   }
   for (std::size_t i = 0; i < a.keyframes.size(); ++i) {
     const Keyframe& k = a.keyframes[i];
+    if (!valid_keyframe_name(k.name)) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("avatar '{}' not saved: keyframe name '{}': use 1-64 letters, "
+                                    "digits, '-' or '_' (like joy, surprise)", a.name, k.name));
+    }
     for (std::size_t j = 0; j < i; ++j) {
       if (a.keyframes[j].name == k.name) {
         return make_error(Errc::kInvalidArgument,

@@ -1,11 +1,11 @@
 #include "pipeline/expression_capture.hpp"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 
 #include <fmt/format.h>
 
+#include "avatar/package.hpp"
 #include "core/landmarks.hpp"
 #include "core/option_check.hpp"
 #include "transfer/transfer.hpp"
@@ -16,10 +16,10 @@ namespace {
 
 constexpr double kNsPerS = 1e9;
 
-bool keyframe_name(const std::string& n) {
-  return !n.empty() && n.size() <= 64 && std::all_of(n.begin(), n.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_';
-  });
+// The median of \p v (the upper one of an even count), reordering \p v.
+float median_of(std::vector<float>& v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
 }
 
 // The mean move of the brows and the mouth between two shapes, in \p unit.
@@ -77,7 +77,7 @@ Result<ExpressionCapture> ExpressionCapture::create(std::vector<std::string> exp
   }
   std::vector<std::string> steps{"neutral"};
   for (auto& e : expressions) {
-    if (!keyframe_name(e) || e == "neutral") {
+    if (!avatar::valid_keyframe_name(e) || e == "neutral") {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("calibrate --expressions: '{}' is not an expression name "
                                     "(letters, digits, '-', '_', as the avatar's keyframes; "
@@ -180,8 +180,7 @@ track::Shape3D ExpressionCapture::median(const std::vector<Sample>& samples) {
   for (int i = 0; i < m.rows(); ++i) {
     for (int k = 0; k < 3; ++k) {
       for (std::size_t s = 0; s < samples.size(); ++s) v[s] = samples[s].shape(i, k);
-      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-      m(i, k) = v[v.size() / 2];
+      m(i, k) = median_of(v);
     }
   }
   return m;
@@ -223,13 +222,9 @@ void ExpressionCapture::end_hold(std::int64_t t, std::vector<CaptureEvent>& even
   if (step_ == 0) {
     profile_.neutral = shape;
     profile_.captured = utc_now();
-    auto mid = [](std::vector<float>& v) {
-      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-      return v[v.size() / 2];
-    };
     std::vector<float> pitch;
     for (const Sample& s : samples_) pitch.push_back(s.pitch_deg);
-    neutral_pitch_ = mid(pitch);
+    neutral_pitch_ = median_of(pitch);
     for (int e = 0; e < 2; ++e) {
       std::vector<float> o, gx, gy;
       for (const Sample& s : samples_) {
@@ -237,8 +232,8 @@ void ExpressionCapture::end_hold(std::int64_t t, std::vector<CaptureEvent>& even
         gx.push_back(s.gaze[e].x);
         gy.push_back(s.gaze[e].y);
       }
-      profile_.eye_openness[e] = std::clamp(mid(o), 0.01f, 2.f);
-      profile_.gaze[e] = {std::clamp(mid(gx), -2.f, 2.f), std::clamp(mid(gy), -2.f, 2.f)};
+      profile_.eye_openness[e] = std::clamp(median_of(o), 0.01f, 2.f);
+      profile_.gaze[e] = {std::clamp(median_of(gx), -2.f, 2.f), std::clamp(median_of(gy), -2.f, 2.f)};
     }
   } else {
     profile_.expressions.push_back({name, shape, utc_now()});

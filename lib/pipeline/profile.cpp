@@ -4,7 +4,6 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -15,6 +14,8 @@
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+
+#include "avatar/package.hpp"
 
 namespace guise::pipeline {
 
@@ -27,7 +28,6 @@ constexpr const char* kFixHint =
     "; fix the file (docs/profile.md), or remove it with `guisectl calibrate --reset` and "
     "calibrate again";
 // A name like an avatar keyframe's: letters, digits, '-' and '_'.
-constexpr std::size_t kMaxNameLength = 64;
 
 struct Ctx {
   std::string origin;
@@ -36,14 +36,6 @@ struct Ctx {
                       fmt::format("{}: {}: {}{}", origin, path.empty() ? "/" : path, what, kFixHint));
   }
 };
-
-bool valid_name(const std::string& n) {
-  if (n.empty() || n.size() > kMaxNameLength) return false;
-  for (char c : n) {
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_')) return false;
-  }
-  return true;
-}
 
 Result<track::Shape3D> shape_at(const Ctx& c, const json& v, const std::string& path) {
   if (!v.is_array() || v.size() != static_cast<std::size_t>(kNumPoints)) {
@@ -172,7 +164,7 @@ Result<UserProfile> parse_profile(const std::string& text, const std::string& or
     if (!x.is_object()) return c.fail("/expressions", "expected {\"NAME\": {\"shape\": [...]}, ...}");
     for (const auto& [name, v] : x.items()) {
       const std::string path = "/expressions/" + name;
-      if (!valid_name(name)) {
+      if (!avatar::valid_keyframe_name(name)) {
         return c.fail(path, "an expression name is 1-64 letters, digits, '-' or '_' (like joy, surprise)");
       }
       if (!v.is_object() || !v.contains("shape")) return c.fail(path, "expected {\"shape\": [68 [x, y, z] points]}");

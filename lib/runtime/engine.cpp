@@ -299,7 +299,7 @@ void Engine::process_loop() {
       capture_client_.reset();
       capture_active_.store(false);
       set_caption("");
-      set_profile_state(pipeline_->profile() ? "in use" : "none", pipeline_->profile() ? &*pipeline_->profile() : nullptr, "");
+      show_pipeline_profile();
       spdlog::info("calibrate --expressions: cancelled (the client went); the profile is unchanged");
     }
     if (recalibrate_.exchange(false)) {
@@ -702,6 +702,11 @@ nlohmann::json Engine::status_json() const {
   return j;
 }
 
+void Engine::show_pipeline_profile() {
+  const auto& p = pipeline_->profile();
+  set_profile_state(p ? "in use" : "none", p ? &*p : nullptr, "");
+}
+
 void Engine::set_profile_state(std::string state, const pipeline::UserProfile* p,
                                std::string problem) {
   std::lock_guard lock(pending_mutex_);
@@ -795,8 +800,7 @@ void Engine::drive_capture(const std::optional<Result<void>>& saved) {
     reply = make_error(Errc::kIo, fmt::format("the capture is in use but not saved: {}",
                                               saved->error().message));
   } else {
-    if (pipeline_->profile()) set_profile_state("in use", &*pipeline_->profile(), "");
-    else set_profile_state("none", nullptr, "");
+    show_pipeline_profile();
     reply = make_error(Errc::kInvalidArgument,
                        capture_failure_.empty() ? std::string("the capture ended without a profile")
                                                 : capture_failure_);

@@ -170,6 +170,8 @@ class Engine {
   /// The expression capture's events to its client, and its end (processing thread).
   void drive_capture(const std::optional<Result<void>>& saved);
   void set_profile_state(std::string state, const pipeline::UserProfile* p, std::string problem);
+  /// The status shows the profile the pipeline holds ("in use") or none.
+  void show_pipeline_profile();
 
   Options options_;
   const Clock& clock_;

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 
+#include "core/expressions.hpp"
 #include "track/face_state.hpp"
 
 namespace guise::transfer {
@@ -74,8 +75,7 @@ track::Shape3D fap_field(int k, const FapUnits& units);
 const Basis& generic_basis();
 
 /// \brief The six basic expressions of the synthesis, in this order.
-inline constexpr std::array<std::string_view, 6> kExpressions = {
-    "anger", "disgust", "fear", "joy", "sadness", "surprise"};
+inline constexpr std::array<std::string_view, 6> kExpressions = kBasicExpressions;
 
 /// \brief FAP values (in FAP units) of expression \p e (index into kExpressions), one per
 /// basis mode: the expression profiles documented in docs/transfer.md.

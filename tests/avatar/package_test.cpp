@@ -69,6 +69,12 @@ TEST_F(PackageTest, SavedPackageLoadsBackUnchanged) {
   EXPECT_NE(twice.error().message.find("two keyframes are named 'joy'"), std::string::npos)
       << twice.error().message;
   cartoon.keyframes = {k};
+  cartoon.keyframes[0].name = "joy/../x";  // the one name rule of keyframes and expressions
+  auto badly = save_package(cartoon, dir / "avatars", "toon");
+  ASSERT_FALSE(badly.ok());
+  EXPECT_NE(badly.error().message.find("keyframe name 'joy/../x'"), std::string::npos)
+      << badly.error().message;
+  cartoon.keyframes[0].name = "joy";
   auto saved = save_package(cartoon, dir / "avatars", "toon");
   ASSERT_TRUE(saved.ok()) << saved.error().message;
   auto a = load_avatar("toon", dir / "avatars");
@@ -239,6 +245,10 @@ TEST_F(PackageTest, PupilsBackgroundAndKeyframesAreChecked) {
   j = good();
   j["keyframes"]["joy"] = json::array({json::array({1, 2})});
   EXPECT_NE(load_error(j).find("/keyframes/joy: expected 68 points"), std::string::npos);
+  j = good();
+  j["keyframes"]["big smile"] = good()["landmarks"];
+  EXPECT_NE(load_error(j).find("/keyframes/big smile: a keyframe name is 1-64 letters"),
+            std::string::npos) << load_error(j);
   j = good();
   j["version"] = 2;
   EXPECT_NE(load_error(j).find("/version: unsupported version 2"), std::string::npos);
