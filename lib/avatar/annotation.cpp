@@ -10,6 +10,7 @@
 #include "avatar/import.hpp"
 #include "avatar/matte.hpp"
 #include "avatar/package.hpp"
+#include "core/expressions.hpp"
 #include "track/shape_model.hpp"
 #include "track/tracker.hpp"
 
@@ -189,8 +190,19 @@ void View::zoom_about(cv::Point2f screen, float factor) {
   offset += screen - to_screen(anchor);
 }
 
+const std::vector<std::string>& basic_expressions() {
+  static const std::vector<std::string> names(kBasicExpressions.begin(), kBasicExpressions.end());
+  return names;
+}
+
 bool Annotation::State::operator==(const State& o) const {
   if (landmarks != o.landmarks) return false;
+  if (keyframes.size() != o.keyframes.size()) return false;
+  for (std::size_t k = 0; k < keyframes.size(); ++k) {
+    if (keyframes[k].name != o.keyframes[k].name || keyframes[k].landmarks != o.keyframes[k].landmarks) {
+      return false;
+    }
+  }
   for (int e = 0; e < 2; ++e) {
     if (pupils[e].centre != o.pupils[e].centre || pupils[e].radius != o.pupils[e].radius) return false;
   }
@@ -215,7 +227,64 @@ Result<Annotation> Annotation::create(Avatar avatar, fs::path source_package) {
   return Annotation(std::move(avatar), std::move(source_package));
 }
 
-cv::Point2f Annotation::point(int i) const { return {avatar_.landmarks(i, 0), avatar_.landmarks(i, 1)}; }
+cv::Point2f Annotation::point(int i) const {
+  const Landmarks& l = points();
+  return {l(i, 0), l(i, 1)};
+}
+
+cv::Point2f Annotation::neutral_point(int i) const {
+  return {avatar_.landmarks(i, 0), avatar_.landmarks(i, 1)};
+}
+
+const Landmarks& Annotation::points() const {
+  if (!layer_.empty()) {
+    for (const Keyframe& k : avatar_.keyframes) {
+      if (k.name == layer_) return k.landmarks;
+    }
+  }
+  return avatar_.landmarks;
+}
+
+Landmarks& Annotation::edit_points() {
+  if (layer_.empty()) return avatar_.landmarks;
+  for (Keyframe& k : avatar_.keyframes) {
+    if (k.name == layer_) return k.landmarks;
+  }
+  avatar_.keyframes.push_back({layer_, avatar_.landmarks});
+  return avatar_.keyframes.back().landmarks;
+}
+
+Result<void> Annotation::select_layer(const std::string& name) {
+  const bool neutral = name.empty() || name == "neutral";
+  if (!neutral && !valid_keyframe_name(name)) {
+    return make_error(Errc::kInvalidArgument,
+                      fmt::format("'{}' is not a keyframe name: use 1-64 letters, digits, '-' "
+                                  "or '_' (like joy, surprise)", name));
+  }
+  if (drag_) end_drag();
+  if (stroke_) end_matte_stroke();
+  layer_ = neutral ? std::string() : name;
+  last_tag_.clear();
+  return {};
+}
+
+bool Annotation::layer_exists() const { return layer_.empty() || &points() != &avatar_.landmarks; }
+
+bool Annotation::remove_keyframe() {
+  if (!layer_exists() || layer_.empty()) return false;
+  record("");
+  std::erase_if(avatar_.keyframes, [&](const Keyframe& k) { return k.name == layer_; });
+  return true;
+}
+
+std::vector<std::string> Annotation::layers() const {
+  std::vector<std::string> out{""};
+  for (const Keyframe& k : avatar_.keyframes) out.push_back(k.name);
+  for (const std::string& e : basic_expressions()) {
+    if (std::find(out.begin(), out.end(), e) == out.end()) out.push_back(e);
+  }
+  return out;
+}
 
 int Annotation::hit_test(cv::Point2f screen, const View& view, float radius_px) const {
   int best = -1;
@@ -232,6 +301,7 @@ int Annotation::hit_test(cv::Point2f screen, const View& view, float radius_px) 
 }
 
 int Annotation::pupil_hit_test(cv::Point2f screen, const View& view, float radius_px) const {
+  if (!layer_.empty()) return -1;  // pupils belong to the neutral face
   int best = -1;
   float best_d = std::numeric_limits<float>::max();
   for (int e = 0; e < 2; ++e) {
@@ -246,16 +316,19 @@ int Annotation::pupil_hit_test(cv::Point2f screen, const View& view, float radiu
 }
 
 int Annotation::nearest_eye(cv::Point2f image) const {
-  const cv::Point2f d0 = eye_centre(avatar_.landmarks, 0) - image;
-  const cv::Point2f d1 = eye_centre(avatar_.landmarks, 1) - image;
+  const cv::Point2f d0 = eye_centre(points(), 0) - image;
+  const cv::Point2f d1 = eye_centre(points(), 1) - image;
   return d1.dot(d1) < d0.dot(d0) ? 1 : 0;
 }
 
-Annotation::State Annotation::state() const { return {avatar_.landmarks, avatar_.pupils, avatar_.matte}; }
+Annotation::State Annotation::state() const {
+  return {avatar_.landmarks, avatar_.pupils, avatar_.keyframes, avatar_.matte};
+}
 
 void Annotation::restore(const State& s) {
   avatar_.landmarks = s.landmarks;
   avatar_.pupils = s.pupils;
+  avatar_.keyframes = s.keyframes;
   avatar_.matte = s.matte;
 }
 
@@ -308,25 +381,27 @@ void Annotation::record(const std::string& tag) {
 
 void Annotation::move_target(int index, bool group, cv::Point2f delta) {
   const cv::Size size = image_size();
+  const bool neutral = layer_.empty();
+  Landmarks& l = edit_points();
   if (!group) {
-    const cv::Point2f p = clamp_into(point(index) + delta, size);
-    avatar_.landmarks(index, 0) = p.x;
-    avatar_.landmarks(index, 1) = p.y;
+    const cv::Point2f p = clamp_into(cv::Point2f(l(index, 0), l(index, 1)) + delta, size);
+    l(index, 0) = p.x;
+    l(index, 1) = p.y;
     return;
   }
   // The group moves rigidly, so the delta is limited to what keeps all of it inside.
   const PointRange moved = group_range(group_of(index));
   const int b = moved.first, e = moved.end();
-  const Eigen::RowVector2f lo = avatar_.landmarks.middleRows(b, moved.count).colwise().minCoeff();
-  const Eigen::RowVector2f hi = avatar_.landmarks.middleRows(b, moved.count).colwise().maxCoeff();
+  const Eigen::RowVector2f lo = l.middleRows(b, moved.count).colwise().minCoeff();
+  const Eigen::RowVector2f hi = l.middleRows(b, moved.count).colwise().maxCoeff();
   const float dx = std::clamp(delta.x, -lo.x(), std::max(0.f, size.width - 1.f - hi.x()));
   const float dy = std::clamp(delta.y, -lo.y(), std::max(0.f, size.height - 1.f - hi.y()));
   for (int i = b; i < e; ++i) {
-    avatar_.landmarks(i, 0) += dx;
-    avatar_.landmarks(i, 1) += dy;
+    l(i, 0) += dx;
+    l(i, 1) += dy;
   }
   const PointGroup g = group_of(index);
-  if (g == PointGroup::kRightEye || g == PointGroup::kLeftEye) {
+  if (neutral && (g == PointGroup::kRightEye || g == PointGroup::kLeftEye)) {
     Pupil& p = avatar_.pupils[g == PointGroup::kRightEye ? 0 : 1];
     p.centre = clamp_into(p.centre + cv::Point2f(dx, dy), size);
   }
@@ -365,11 +440,13 @@ void Annotation::nudge(int index, cv::Point2f delta, bool group) {
 void Annotation::set_point(int index, cv::Point2f p) {
   if (index < 0 || index >= kNumPoints) return;
   record("");
-  avatar_.landmarks(index, 0) = p.x;
-  avatar_.landmarks(index, 1) = p.y;
+  Landmarks& l = edit_points();
+  l(index, 0) = p.x;
+  l(index, 1) = p.y;
 }
 
 int Annotation::set_pupil(cv::Point2f image) {
+  if (!layer_.empty()) return -1;
   const int eye = nearest_eye(image);
   record("");
   avatar_.pupils[eye].centre = clamp_into(image, image_size());
@@ -377,7 +454,7 @@ int Annotation::set_pupil(cv::Point2f image) {
 }
 
 void Annotation::set_pupil_radius(int eye, float radius) {
-  if (eye < 0 || eye > 1) return;
+  if (eye < 0 || eye > 1 || !layer_.empty()) return;
   const float max_r = static_cast<float>(std::max(image_size().width, image_size().height));
   const float r = std::clamp(radius, kMinPupilRadius, max_r);
   if (r == avatar_.pupils[eye].radius) return;
@@ -411,6 +488,13 @@ Result<void> Annotation::validate() const {
   const cv::Size size = image_size();
   if (auto ok = validate_landmarks(avatar_.landmarks, size, "/landmarks"); !ok) {
     return make_error(Errc::kInvalidArgument, ok.error().message + kWhat);
+  }
+  for (const Keyframe& k : avatar_.keyframes) {
+    if (auto ok = validate_landmarks(k.landmarks, size, "/keyframes/" + k.name); !ok) {
+      return make_error(Errc::kInvalidArgument,
+                        fmt::format("{}; press k to edit keyframe '{}' and move its points onto "
+                                    "the face", ok.error().message, k.name));
+    }
   }
   const char* eyes[2] = {"right", "left"};
   for (int e = 0; e < 2; ++e) {

@@ -86,9 +86,19 @@ struct View {
   static constexpr float kMaxZoom = 32.f;
 };
 
-/// \brief An avatar being annotated by hand: the 68 points and both pupils, with undo and
-/// redo, validation and atomic saving as a package. GUI-free; the `guisectl annotate`
-/// window only maps input to these calls. Not thread-safe.
+/// \brief The expressions the annotation window offers keyframes for, besides the ones an
+/// avatar already has: the six basic ones.
+const std::vector<std::string>& basic_expressions();
+
+/// \brief An avatar being annotated by hand: the 68 points and both pupils, and the 68
+/// points of each expression keyframe, with undo and redo, validation and atomic saving as
+/// a package. GUI-free; the `guisectl annotate` window only maps input to these calls.
+/// Not thread-safe.
+///
+/// The points edited are those of one layer at a time: the neutral face (the avatar's
+/// landmarks and pupils) or one keyframe. A keyframe the avatar does not have yet shows
+/// the neutral points, and the first edit of them creates it (so only keyframes that
+/// differ from the neutral are ever saved); pupils belong to the neutral layer.
 class Annotation {
  public:
   /// \brief Starts from \p avatar (its image must be 8-bit BGR); everything else in it
@@ -98,14 +108,34 @@ class Annotation {
 
   const Avatar& avatar() const { return avatar_; }
   cv::Size image_size() const { return avatar_.image.size(); }
+  /// \brief Landmark \p index of the layer being edited.
   cv::Point2f point(int index) const;
+  /// \brief Landmark \p index of the neutral face.
+  cv::Point2f neutral_point(int index) const;
   const Pupil& pupil(int eye) const { return avatar_.pupils[eye]; }
+
+  /// \brief The keyframe being edited, or "" for the neutral face.
+  const std::string& layer() const { return layer_; }
+  /// \brief Edits keyframe \p name from now on ("" or "neutral": the neutral face). A
+  /// name the avatar has no keyframe for is accepted: its first edit creates it from the
+  /// neutral points. Refused (the layer unchanged) when \p name is not a keyframe name.
+  Result<void> select_layer(const std::string& name);
+  /// \brief Whether the layer being edited exists: the neutral face, or a keyframe the
+  /// avatar has (false for one not edited yet).
+  bool layer_exists() const;
+  /// \brief Removes the keyframe being edited (one undo step); its points then show the
+  /// neutral ones again. False when the neutral face is edited or the keyframe is new.
+  bool remove_keyframe();
+  /// \brief The neutral layer, the avatar's keyframes in order, then the basic
+  /// expressions it has none for: what the window steps through.
+  std::vector<std::string> layers() const;
 
   /// \brief The landmark nearest \p screen within \p radius_px screen pixels, or -1.
   /// Ties go to the lower index.
   int hit_test(cv::Point2f screen, const View& view, float radius_px) const;
   /// \brief The eye (0: points 36-41, 1: 42-47) whose pupil circle, widened to
   /// \p radius_px screen pixels at least, contains \p screen; -1 if none.
+  /// Always -1 while a keyframe is edited.
   int pupil_hit_test(cv::Point2f screen, const View& view, float radius_px) const;
   /// \brief The eye whose landmark centre is nearest \p image (0 or 1).
   int nearest_eye(cv::Point2f image) const;
@@ -127,7 +157,8 @@ class Annotation {
   /// are reported by validate()).
   void set_point(int index, cv::Point2f p);
 
-  /// \brief Puts the pupil of the eye nearest \p image there; returns the eye.
+  /// \brief Puts the pupil of the eye nearest \p image there; returns the eye (-1, and
+  /// nothing changed, while a keyframe is edited: pupils belong to the neutral face).
   int set_pupil(cv::Point2f image);
   /// \brief Sets pupil \p eye's radius (image pixels, at least kMinPupilRadius); repeated
   /// changes of the same eye merge into one undo step.
@@ -153,8 +184,8 @@ class Annotation {
   bool dirty() const;
 
   /// \brief The checks load_package() makes: 68 finite points inside the image, not
-  /// degenerate; pupil centres inside, radii positive and within the image. Errors name
-  /// the JSON path and what to do.
+  /// degenerate, for the face and every keyframe; pupil centres inside, radii positive and
+  /// within the image. Errors name the JSON path and what to do.
   Result<void> validate() const;
 
   /// \brief validate()s, then saves an avatar package into folder \p package_dir (image
@@ -176,6 +207,7 @@ class Annotation {
   struct State {
     Landmarks landmarks;
     std::array<Pupil, 2> pupils;
+    std::vector<Keyframe> keyframes;
     // Shared with avatar_.matte until a stroke starts, which paints on a copy: a recorded
     // state's matte is never painted over.
     cv::Mat matte;
@@ -200,10 +232,15 @@ class Annotation {
   /// Records the current state for undo unless \p tag continues the last change.
   void record(const std::string& tag);
   void move_target(int index, bool group, cv::Point2f delta);
+  /// The points of the layer being edited, read-only (a new keyframe: the neutral ones).
+  const Landmarks& points() const;
+  /// ... for an edit: a new keyframe is created from the neutral points first.
+  Landmarks& edit_points();
 
   Avatar avatar_;
   std::vector<State> undo_, redo_;
   std::string last_tag_;  // merge key of the last recorded change ("" = none)
+  std::string layer_;  // "" the neutral face, else a keyframe's name
   std::optional<Drag> drag_;
   std::optional<Stroke> stroke_;
   State saved_;

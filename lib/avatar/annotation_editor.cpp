@@ -29,6 +29,8 @@ const cv::Scalar kGroupColour[kNumPointGroups] = {
     {200, 80, 255},  // mouth: pink
 };
 const cv::Scalar kPupilColour{60, 60, 255};
+// The neutral face's points, shown under a keyframe's for reference.
+const cv::Scalar kNeutralGhost{150, 150, 150};
 // The matte brush's view: the background tinted magenta, half strength.
 const cv::Scalar kMatteTint{200, 0, 200};
 constexpr double kMatteTintAlpha = 0.5;
@@ -73,6 +75,9 @@ const std::vector<std::string>& Editor::key_help() {
       "m  n                   show or hide the contour lines, all point numbers",
       "b                      matte brush on / off: left-drag adds to the person, right-drag",
       "                       removes, wheel: brush size (Ctrl+wheel: zoom), middle-drag: pan",
+      "k / Shift+k            edit the next / previous expression keyframe (joy, surprise, ...)",
+      "                       or the neutral face; a new keyframe starts as the neutral points",
+      "x                      remove the keyframe shown (back to the neutral points)",
       "h                      this help",
       "q / Esc                quit (twice with unsaved changes)",
   };
@@ -167,6 +172,10 @@ bool Editor::on_mouse_button(EditorButton button, bool press, EditorMods mods) {
   }
   if (button == EditorButton::kRight) {
     const int eye = annotation_.set_pupil(view_.to_image(cursor_));
+    if (eye < 0) {
+      status_ = "pupils belong to the neutral face: press k until it shows 'neutral'";
+      return true;
+    }
     const Pupil& p = annotation_.pupil(eye);
     status_ = fmt::format("{} pupil at ({:.1f}, {:.1f})", eye == 0 ? "right" : "left", p.centre.x,
                           p.centre.y);
@@ -226,6 +235,22 @@ void Editor::request_quit() {
   say("unsaved changes: press q again to quit without saving, or s to save");
 }
 
+void Editor::step_layer(int direction) {
+  const std::vector<std::string> layers = annotation_.layers();
+  const auto at = std::find(layers.begin(), layers.end(), annotation_.layer());
+  const int n = static_cast<int>(layers.size());
+  const int i = at == layers.end() ? 0 : static_cast<int>(at - layers.begin());
+  (void)annotation_.select_layer(layers[static_cast<std::size_t>(((i + direction) % n + n) % n)]);
+  if (annotation_.layer().empty()) {
+    status_ = "neutral face";
+  } else if (annotation_.layer_exists()) {
+    status_ = fmt::format("keyframe '{}': move the points to the expression", annotation_.layer());
+  } else {
+    status_ = fmt::format("keyframe '{}' (new): the neutral points until you move one",
+                          annotation_.layer());
+  }
+}
+
 bool Editor::on_close_request() {
   request_quit();
   return true;
@@ -272,6 +297,16 @@ bool Editor::on_key(EditorKey key, EditorMods mods) {
       brush_ = !brush_;
       status_ = brush_ ? "matte brush: left-drag adds, right-drag removes, wheel: size; b: back to points"
                        : "points";
+      break;
+    case EditorKey::kK: step_layer(mods.shift ? -1 : 1); break;
+    case EditorKey::kX:
+      if (annotation_.layer().empty()) {
+        status_ = "the neutral face has no keyframe to remove: press k to show one";
+      } else if (annotation_.remove_keyframe()) {
+        status_ = fmt::format("keyframe '{}' removed (z brings it back)", annotation_.layer());
+      } else {
+        status_ = fmt::format("keyframe '{}' is not made yet: nothing to remove", annotation_.layer());
+      }
       break;
     case EditorKey::kF:
       view_ = View::fit(annotation_.image_size(), image_area(), kMaxFitZoom);
@@ -322,6 +357,14 @@ cv::Mat Editor::render() const {
     blended.convertTo(out, CV_8UC3);
   }
   auto at = [&](int i) { return view_.to_screen(annotation_.point(i)); };
+  const bool keyframe = !annotation_.layer().empty();
+  if (keyframe) {
+    // The neutral points beneath, so the expression's change from them shows.
+    for (int i = 0; i < kNumPoints; ++i) {
+      cv::circle(out, fixed(view_.to_screen(annotation_.neutral_point(i))),
+                 static_cast<int>(2 * kSubpixel), kNeutralGhost, 1, cv::LINE_AA, kSubpixelBits);
+    }
+  }
   if (show_mesh_) {
     for (const Contour& c : kContours) {
       const cv::Scalar col = kGroupColour[static_cast<int>(group_of(c.points.first))] * 0.7;
@@ -356,8 +399,8 @@ cv::Mat Editor::render() const {
     }
   }
 
-  // Pupils over the eye points: they are what is adjusted there.
-  for (int e = 0; e < 2; ++e) {
+  // Pupils over the eye points: they are what is adjusted there (on the neutral face).
+  for (int e = 0; e < 2 && !keyframe; ++e) {
     const Pupil& p = annotation_.pupil(e);
     const cv::Point c = fixed(view_.to_screen(p.centre));
     const int r = std::max(1, static_cast<int>(std::lround(p.radius * view_.zoom * kSubpixel)));
@@ -373,9 +416,12 @@ cv::Mat Editor::render() const {
   const int bar_y = window_.height - kStatusBarPx;
   cv::rectangle(out, cv::Rect(0, bar_y, window_.width, kStatusBarPx), {20, 20, 20}, cv::FILLED);
   const cv::Size s = annotation_.image_size();
-  std::string line = fmt::format("{} {}x{}  {:.0f}%  {}{}", annotation_.avatar().name, s.width,
-                                 s.height, view_.zoom * 100, annotation_.dirty() ? "* unsaved  " : "",
-                                 status_);
+  const std::string layer =
+      keyframe ? fmt::format("[{}{}]", annotation_.layer(), annotation_.layer_exists() ? "" : ", new")
+               : std::string("[neutral]");
+  std::string line = fmt::format("{} {}x{} {}  {:.0f}%  {}{}", annotation_.avatar().name, s.width,
+                                 s.height, layer, view_.zoom * 100,
+                                 annotation_.dirty() ? "* unsaved  " : "", status_);
   text(out, line, cv::Point(6, bar_y + 15), kWhite);
 
   if (show_help_) {

@@ -13,7 +13,7 @@ namespace guise::avatar {
 
 /// \brief The keys the annotation window reacts to (toolkit-neutral).
 enum class EditorKey {
-  kOther, kS, kQ, kEscape, kZ, kY, kH, kM, kN, kF, kB, kTab, kPlus, kMinus,
+  kOther, kS, kQ, kEscape, kZ, kY, kH, kM, kN, kF, kB, kK, kX, kTab, kPlus, kMinus,
   kLeft, kRight, kUp, kDown,
 };
 
@@ -99,6 +99,7 @@ class Editor {
   void say(std::string line);
   void save();
   void request_quit();
+  void step_layer(int direction);
 
   Annotation annotation_;
   EditorOptions options_;

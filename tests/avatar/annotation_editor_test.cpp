@@ -222,6 +222,85 @@ TEST_F(EditorTest, RendersTheImagePointsAndPupilsWhereTheViewPutsThem) {
   EXPECT_LT(pic.at<cv::Vec3b>(kWindow.height - 2, kWindow.width - 2)[0], 50);
 }
 
+TEST_F(EditorTest, KStepsThroughTheKeyframesAndXRemovesOne) {
+  e.on_key(EditorKey::kK, {});
+  EXPECT_EQ(e.annotation().layer(), "anger");
+  e.on_key(EditorKey::kK, {true, false});
+  EXPECT_EQ(e.annotation().layer(), "");
+  e.on_key(EditorKey::kK, {true, false});  // backwards wraps round to the last
+  EXPECT_EQ(e.annotation().layer(), "surprise");
+  // No pupils are drawn on a keyframe (they belong to the neutral face): zoomed in, where
+  // the neutral face shows the pupil's red ring apart from the eye's points.
+  const Pupil& p = e.annotation().pupil(0);
+  e.on_mouse_move(e.view().to_screen(p.centre));
+  e.on_scroll(4, {false, true});
+  e.on_mouse_move({1, 1});
+  auto red_ring = [&] {
+    const cv::Mat pic = e.render();
+    const cv::Point2f ring = e.view().to_screen(p.centre + cv::Point2f(p.radius, 0));
+    bool red = false;
+    for (int dx = -1; dx <= 1; ++dx) {
+      const cv::Vec3b c = pic.at<cv::Vec3b>(static_cast<int>(ring.y), static_cast<int>(ring.x) + dx);
+      red = red || (c[2] > 200 && c[1] < 150);
+    }
+    return red;
+  };
+  EXPECT_FALSE(red_ring());
+  e.on_key(EditorKey::kK, {});  // forwards wraps round to the neutral face
+  ASSERT_EQ(e.annotation().layer(), "");
+  EXPECT_TRUE(red_ring());
+  e.on_key(EditorKey::kK, {true, false});
+  ASSERT_EQ(e.annotation().layer(), "surprise");
+  e.on_key(EditorKey::kF, {});
+
+  // Grey pixels of the image area (the test image is 200 grey; points and lines are
+  // coloured): the neutral points drawn beneath a keyframe's are grey rings.
+  auto grey_pixels = [&] {
+    e.on_mouse_move({1, 1});  // no hover label
+    const cv::Mat pic = e.render();
+    int n = 0;
+    for (int y = 0; y < kImage.height; ++y) {
+      for (int x = 0; x < kImage.width; ++x) {
+        const cv::Vec3b c = pic.at<cv::Vec3b>(y, x);
+        n += c[0] >= 130 && c[0] <= 185 && std::abs(c[0] - c[1]) < 8 && std::abs(c[1] - c[2]) < 8;
+      }
+    }
+    return n;
+  };
+  const int unmoved = grey_pixels();
+  const cv::Point2f brow = screen_of(24);
+  drag(brow, brow + cv::Point2f(0, -8), {true, false});  // the whole left brow up
+  EXPECT_TRUE(e.annotation().layer_exists());
+  EXPECT_NEAR(e.annotation().point(24).y, e.annotation().neutral_point(24).y - 8, kPixelTol);
+  EXPECT_NEAR(e.annotation().point(22).y, e.annotation().neutral_point(22).y - 8, kPixelTol);
+  const int moved = grey_pixels();
+  EXPECT_GE(moved, unmoved + 20) << "the brow's five neutral points show as grey rings";
+  // The avatar's own keyframes come first now: surprise is next after the neutral face.
+  ASSERT_TRUE(e.on_key(EditorKey::kK, {true, false}));  // back to the neutral face: no rings
+  EXPECT_EQ(e.annotation().layer(), "");
+  EXPECT_LT(grey_pixels(), 5);
+  e.on_key(EditorKey::kK, {});
+  ASSERT_EQ(e.annotation().layer(), "surprise");
+
+  // Right-click does not move a pupil here, and says why.
+  e.on_mouse_move(screen_of(37));
+  const cv::Point2f before = e.annotation().pupil(0).centre;
+  e.on_mouse_button(EditorButton::kRight, true, {});
+  EXPECT_EQ(e.annotation().pupil(0).centre, before);
+  e.on_key(EditorKey::kX, {});
+  EXPECT_FALSE(e.annotation().layer_exists());
+  EXPECT_TRUE(e.annotation().avatar().keyframes.empty());
+  e.on_key(EditorKey::kZ, {});
+  ASSERT_EQ(e.annotation().avatar().keyframes.size(), 1u);
+
+  // s saves it; the package loads with the keyframe.
+  e.on_key(EditorKey::kS, {});
+  auto loaded = load_package(dir / "toon");
+  ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+  ASSERT_EQ(loaded->keyframes.size(), 1u);
+  EXPECT_EQ(loaded->keyframes[0].name, "surprise");
+}
+
 TEST(EditorOptions, ATargetAndAPositivePickRadiusAreNeeded) {
   EditorOptions ok;
   ok.target = "/tmp/avatar";

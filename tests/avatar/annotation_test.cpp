@@ -311,6 +311,97 @@ TEST(Annotation, SetsThePupilOfTheNearestEyeAndItsRadius) {
   EXPECT_EQ(a.pupil_hit_test(View().to_screen(a.pupil(0).centre), View(), 4), 0);
 }
 
+TEST(Annotation, AKeyframeStartsAsTheNeutralPointsAndIsMadeByItsFirstEdit) {
+  Annotation a = fresh();
+  EXPECT_EQ(a.layer(), "");
+  EXPECT_EQ(a.layers(), (std::vector<std::string>{"", "anger", "disgust", "fear", "joy",
+                                                  "sadness", "surprise"}));
+  ASSERT_TRUE(a.select_layer("joy").ok());
+  EXPECT_EQ(a.layer(), "joy");
+  EXPECT_FALSE(a.layer_exists());
+  expect_point(a.point(48), a.neutral_point(48));
+  EXPECT_FALSE(a.dirty());  // looking at a keyframe changes nothing
+  EXPECT_TRUE(a.avatar().keyframes.empty());
+
+  // The first edit makes it: the mouth corner moves in the keyframe only.
+  const cv::Point2f corner = a.neutral_point(48);
+  a.begin_drag(48, corner, false);
+  a.drag_to(corner + cv::Point2f(-3, -4));
+  a.end_drag();
+  EXPECT_TRUE(a.layer_exists());
+  ASSERT_EQ(a.avatar().keyframes.size(), 1u);
+  EXPECT_EQ(a.avatar().keyframes[0].name, "joy");
+  expect_point(a.point(48), corner + cv::Point2f(-3, -4));
+  expect_point(a.neutral_point(48), corner);
+  expect_point(a.point(54), a.neutral_point(54));  // the rest as the neutral
+  EXPECT_TRUE(a.dirty());
+  EXPECT_EQ(a.layers()[1], "joy");  // the avatar's own keyframes first
+
+  // An eye group moved in a keyframe leaves the pupils (the neutral face's) alone; pupils
+  // are not edited there.
+  const Pupil before = a.pupil(0);
+  a.nudge(37, {0, 2}, true);
+  expect_point(a.point(37), a.neutral_point(37) + cv::Point2f(0, 2));
+  expect_point(a.pupil(0).centre, before.centre);
+  EXPECT_EQ(a.set_pupil(a.point(37)), -1);
+  a.set_pupil_radius(0, 9);
+  EXPECT_EQ(a.pupil(0).radius, before.radius);
+  EXPECT_EQ(a.pupil_hit_test(View().to_screen(a.pupil(0).centre), View(), 4), -1);
+
+  // Undo goes back through both edits to no keyframe at all; the layer stays joy.
+  EXPECT_TRUE(a.undo());
+  EXPECT_TRUE(a.undo());
+  EXPECT_TRUE(a.avatar().keyframes.empty());
+  EXPECT_FALSE(a.layer_exists());
+  EXPECT_FALSE(a.dirty());
+  EXPECT_TRUE(a.redo());
+  EXPECT_TRUE(a.layer_exists());
+
+  // Removing it is one undo step; the neutral face cannot be removed.
+  EXPECT_TRUE(a.remove_keyframe());
+  EXPECT_TRUE(a.avatar().keyframes.empty());
+  EXPECT_FALSE(a.remove_keyframe());
+  EXPECT_TRUE(a.undo());
+  EXPECT_TRUE(a.layer_exists());
+  ASSERT_TRUE(a.select_layer("neutral").ok());
+  EXPECT_EQ(a.layer(), "");
+  EXPECT_FALSE(a.remove_keyframe());
+
+  // A name that is not a keyframe name is refused and the layer stays.
+  auto bad = a.select_layer("big smile");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("'big smile' is not a keyframe name"), std::string::npos)
+      << bad.error().message;
+  EXPECT_EQ(a.layer(), "");
+}
+
+TEST_F(AnnotationSave, SavesEditedKeyframesAndValidatesThem) {
+  Annotation a = fresh();
+  ASSERT_TRUE(a.select_layer("surprise").ok());
+  a.nudge(19, {0, -5}, true);  // the right brow up
+  ASSERT_TRUE(a.select_layer("fear").ok());  // looked at, never edited: not saved
+  const fs::path target = dir / "toon";
+  auto saved = a.save(target, false);
+  ASSERT_TRUE(saved.ok()) << saved.error().message;
+  auto loaded = load_package(target);
+  ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+  ASSERT_EQ(loaded->keyframes.size(), 1u);
+  EXPECT_EQ(loaded->keyframes[0].name, "surprise");
+  EXPECT_NEAR(loaded->keyframes[0].landmarks(19, 1), a.neutral_point(19).y - 5, kPixelTol);
+  EXPECT_NEAR(loaded->keyframes[0].landmarks(30, 1), a.neutral_point(30).y, kPixelTol);
+  EXPECT_TRUE(loaded->landmarks.isApprox(a.avatar().landmarks, 1e-6f));
+
+  // A keyframe point outside the image is named by its JSON path, and nothing is written.
+  ASSERT_TRUE(a.select_layer("surprise").ok());
+  a.set_point(3, {-20, 5});
+  auto v = a.validate();
+  ASSERT_FALSE(v.ok());
+  EXPECT_NE(v.error().message.find("/keyframes/surprise/3"), std::string::npos) << v.error().message;
+  EXPECT_NE(v.error().message.find("press k"), std::string::npos) << v.error().message;
+  EXPECT_FALSE(a.save(target, false).ok());
+  EXPECT_NEAR(load_package(target)->keyframes[0].landmarks(3, 0), a.neutral_point(3).x, kPixelTol);
+}
+
 TEST_F(AnnotationSave, SavesAPackageThatLoadsBack) {
   Annotation a = fresh();
   a.begin_drag(30, a.point(30), false);

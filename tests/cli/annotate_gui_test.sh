@@ -109,4 +109,35 @@ wait_for 30 stopped
 wait "$app_pid"; rc=$?; app_pid=
 check "q without changes quits at once (status $rc)" test "$rc" = 0
 check "the package was not touched" cmp -s "$PKG/avatar.json" "$T/second.json"
+
+# An expression keyframe: --keyframe joy starts on it (a new one: the neutral points); the
+# mouth corner dragged and saved goes into keyframes/joy only.
+out=$("$GUISECTL" annotate toon --keyframe "big smile" 2>&1); rc=$?
+check "--keyframe with a name that is not one: status 64 (got $rc)" test "$rc" = 64
+check "... and says which rule" grep -q "'big smile' is not a keyframe name" <<<"$out"
+LOG3=$T/keyframe.log
+"$GUISECTL" annotate toon --keyframe joy >"$LOG3" 2>&1 &
+app_pid=$!
+wait_for 60 grep -q "window open" "$LOG3" || { cat "$LOG3"; echo "FAIL: no window for --keyframe"; exit 1; }
+check "--keyframe joy says it starts as the neutral points" grep -q "editing keyframe 'joy' (new" "$LOG3"
+wid=$(xdotool search --sync --onlyvisible --name "guise annotate - toon" | head -n1)
+read -r mx my < <(point "$T/second.json" 48)
+mx=$(python3 -c "print(round(($mx + 0.5) * $ZOOM))") my=$(python3 -c "print(round(($my + 0.5) * $ZOOM))")
+xdotool mousemove --window "$wid" "$mx" "$my" mousedown 1 \
+  mousemove --window "$wid" $((mx - 4)) $((my - 6)) \
+  mousemove --window "$wid" $((mx - 8)) $((my - 12)) mouseup 1
+xdotool key s
+wait_for 30 sh -c "! cmp -s '$PKG/avatar.json' '$T/second.json'" || { cat "$LOG3"; echo "FAIL: keyframe save"; }
+xdotool key q
+wait_for 30 stopped
+wait "$app_pid"; rc=$?; app_pid=
+check "q after saving the keyframe quits (status $rc)" test "$rc" = 0
+check "the keyframe joy: point 48 moved by (-8, -12) / $ZOOM, the rest as the neutral" python3 -c '
+import json, sys
+j = json.load(open(sys.argv[1])); n = json.load(open(sys.argv[2]))["landmarks"]
+k = j["keyframes"]["joy"]
+ok = abs(k[48][0] - n[48][0] + 4) < 0.01 and abs(k[48][1] - n[48][1] + 6) < 0.01
+ok = ok and all(k[i] == n[i] for i in range(68) if i != 48)
+sys.exit(0 if ok and j["landmarks"] == n and list(j["keyframes"]) == ["joy"] else 1)' \
+  "$PKG/avatar.json" "$T/second.json"
 finish

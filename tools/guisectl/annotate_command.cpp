@@ -36,6 +36,7 @@ struct AnnotateArgs {
   std::string name;
   std::string out;
   std::string box;
+  std::string keyframe;
   bool force = false;
   bool no_detect = false;
   float pick_radius = 10.f;
@@ -169,6 +170,7 @@ void on_key(GLFWwindow* w, int key, int, int action, int mods) {
     case GLFW_KEY_RIGHT: k = EditorKey::kRight; break;
     case GLFW_KEY_UP: k = EditorKey::kUp; break;
     case GLFW_KEY_DOWN: k = EditorKey::kDown; break;
+    case GLFW_KEY_DELETE: k = EditorKey::kX; break;
     default:
       if (m.ctrl && key == GLFW_KEY_S) k = EditorKey::kS;
       if (m.ctrl && key == GLFW_KEY_Z) k = EditorKey::kZ;
@@ -188,6 +190,8 @@ void on_char(GLFWwindow* w, unsigned int c) {
     case 'm': case 'M': k = EditorKey::kM; break;
     case 'n': case 'N': k = EditorKey::kN; break;
     case 'b': case 'B': k = EditorKey::kB; break;
+    case 'k': case 'K': k = EditorKey::kK; break;
+    case 'x': case 'X': k = EditorKey::kX; break;
     case 'f': case 'F': case '0': k = EditorKey::kF; break;
     case '+': case '=': k = EditorKey::kPlus; break;
     case '-': k = EditorKey::kMinus; break;
@@ -323,7 +327,15 @@ int run_annotate(const AnnotateArgs& a) {
                                  : std::string();
     return report(make_error(ok.error().code, ok.error().message + edit));
   }
+  if (auto ok = opened->annotation.select_layer(a.keyframe); !ok) {
+    glfwTerminate();
+    return report(make_error(ok.error().code, "--keyframe " + ok.error().message));
+  }
   std::printf("guisectl annotate: %s; 's' saves to %s\n", opened->note.c_str(), target.c_str());
+  if (!a.keyframe.empty() && !opened->annotation.layer().empty()) {
+    std::printf("guisectl annotate: editing keyframe '%s'%s\n", a.keyframe.c_str(),
+                opened->annotation.layer_exists() ? "" : " (new: it starts as the neutral points)");
+  }
   std::fflush(stdout);
 
   cv::Size max_window(1280, 800);
@@ -366,6 +378,9 @@ void add_annotate(CLI::App& app, int& exit_code) {
   cmd->add_option("--box", args->box,
                   "X,Y,W,H: fit the template face into this box of the image (skips face "
                   "detection)");
+  cmd->add_option("-k,--keyframe", args->keyframe,
+                  "start on this expression keyframe (joy, surprise, ...; a new one starts as "
+                  "the neutral points) instead of the neutral face; k steps through them");
   cmd->add_flag("--no-detect", args->no_detect,
                 "start from the mean face template even if the tracker would find a face");
   cmd->add_option("--pick-radius", args->pick_radius, "how near a click must be to a point, "
