@@ -7,6 +7,10 @@
 //   Quality/<avatar>/<guise|naive>  found_pct mouth eyes roll yaw gaze darkness
 //                                   privacy_max_ncc (the driver's face region against the
 //                                   output at the same place)
+//   Quality/<built-in>/guise+profile  the same with a user profile in use whose joy and
+//                                   surprise join the avatar's keyframes in the transfer:
+//                                   talking, outside those expressions, must still follow
+//                                   (see user_profile())
 //   Quality/driver                  the driver against itself (darkness: how dark a real
 //                                   open mouth measures against its opening)
 //   SelfReenactment/<guise|naive>   psnr_db ssim over the driver's face box: the avatar is
@@ -34,6 +38,7 @@
 #include <unistd.h>
 
 #include "avatar/import.hpp"
+#include "eval/performance.hpp"
 #include "eval/quality.hpp"
 
 namespace {
@@ -209,11 +214,47 @@ void report(benchmark::State& state, const eval::Scores& s, const std::string& p
   if (prefix.empty()) state.counters["darkness"] = s.darkness;
 }
 
-void BM_Quality(benchmark::State& state, std::string name, bool naive) {
+// The carphone driver never smiles or looks surprised on cue, so its profile is made in two
+// parts: its neutral face, captured from the clip as `guisectl calibrate` would, and the
+// expressions the guided capture records of a rendered user (the cartoon driven through
+// its own neutral, joy and surprise, as tests/pipeline/expressions_slow_test.cpp does),
+// moved onto that neutral (eval::transplant_expressions()).
+const Result<UserProfile>& user_profile() {
+  static const Result<UserProfile> profile = []() -> Result<UserProfile> {
+    Settings st;
+    st.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
+    auto neutral = eval::capture_profile(data_path("carphone.mp4"), st, {});
+    if (!neutral) return neutral.error();
+    auto cartoon = avatar::make_builtin_avatar("cartoon", 512);
+    if (!cartoon) return cartoon.error();
+    const auto dir = std::filesystem::temp_directory_path() /
+                     ("guise-quality-bench-profile." + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    const auto clip = dir / "driver.y4m";
+    constexpr double kAct = 3.6;  // a capture step: 1.5 s of prompt, a 2 s hold
+    auto acts = eval::perform(*cartoon, {{"neutral", kAct}, {"joy", kAct}, {"surprise", kAct}},
+                              {480, 360}, clip);
+    Result<UserProfile> donor = acts ? eval::capture_profile(clip, st, {"joy", "surprise"})
+                                     : Result<UserProfile>(acts.error());
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+    if (!donor) return donor.error();
+    return eval::transplant_expressions(*neutral, *donor);
+  }();
+  return profile;
+}
+
+void BM_Quality(benchmark::State& state, std::string name, bool naive, bool profile = false) {
   Shared& sh = shared();
   if (!sh.error.empty()) return state.SkipWithError(sh.error.c_str());
   auto av = load_avatar(name);
   if (!av) return state.SkipWithError(av.error().message.c_str());
+  const UserProfile* user = nullptr;
+  if (profile) {
+    if (!user_profile()) return state.SkipWithError(user_profile().error().message.c_str());
+    user = &*user_profile();
+    state.counters["profile_expressions"] = static_cast<double>(user->expressions.size());
+  }
   for (auto _ : state) {
     std::vector<cv::Mat> output;
     if (naive) {
@@ -225,7 +266,7 @@ void BM_Quality(benchmark::State& state, std::string name, bool naive) {
       Settings st;
       st.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
       if (auto e = experiment(st); !e.empty()) return state.SkipWithError(e.c_str());
-      auto r = eval::replay(data_path("carphone.mp4"), st, &*av);
+      auto r = eval::replay(data_path("carphone.mp4"), st, &*av, user);
       if (!r) return state.SkipWithError(r.error().message.c_str());
       output = std::move(r->output);
       // Where a loss comes from: the tracker's own points on the driver frames, and the
@@ -238,11 +279,11 @@ void BM_Quality(benchmark::State& state, std::string name, bool naive) {
       dump(name + "_shape", sh.driver_features, shape);
     }
     const auto features = eval::measure_all(*sh.landmarker, output);
-    dump(name + (naive ? "_naive" : "_guise"), sh.driver_features, features);
+    const std::string who = naive ? "_naive" : profile ? "_guise+profile" : "_guise";
+    dump(name + who, sh.driver_features, features);
     if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir) {
       for (int i : {0, 42, 58, 76, 112}) {
-        cv::imwrite(std::string(dir) + "/" + name + (naive ? "_naive_" : "_guise_") +
-                        std::to_string(i) + ".png",
+        cv::imwrite(std::string(dir) + "/" + name + who + "_" + std::to_string(i) + ".png",
                     output[i]);
       }
     }
@@ -322,6 +363,13 @@ const bool registered = [] {
           ->Iterations(1)
           ->Unit(benchmark::kSecond);
     }
+  }
+  for (const char* name : {"mask", "cartoon", "robot"}) {  // the avatars with keyframes
+    benchmark::RegisterBenchmark(
+        (std::string("Quality/") + name + "/guise+profile").c_str(),
+        [name = std::string(name)](benchmark::State& s) { BM_Quality(s, name, false, true); })
+        ->Iterations(1)
+        ->Unit(benchmark::kSecond);
   }
   benchmark::RegisterBenchmark("Quality/driver", BM_Driver)->Iterations(1);
   for (bool naive : {false, true}) {

@@ -5,6 +5,8 @@
 #include <fmt/format.h>
 
 #include "core/frame.hpp"
+#include "core/landmarks.hpp"
+#include "io/open.hpp"
 #include "io/spec.hpp"
 #include "io/y4m_sink.hpp"
 #include "render/avatar_renderer.hpp"
@@ -67,6 +69,49 @@ Result<Performance> perform(const avatar::Avatar& avatar, const std::vector<Act>
   }
   if (auto c = (*sink)->close(); !c) return c.error();
   return p;
+}
+
+Result<pipeline::UserProfile> capture_profile(const std::filesystem::path& clip,
+                                              const pipeline::Settings& settings,
+                                              std::vector<std::string> expressions,
+                                              std::vector<pipeline::CaptureEvent>* events) {
+  auto pipe = pipeline::Pipeline::create(settings);
+  if (!pipe) return pipe.error();
+  const bool guided = !expressions.empty();
+  if (guided) {
+    if (auto r = (*pipe)->start_expression_capture(std::move(expressions)); !r) return r.error();
+  } else {
+    (*pipe)->recalibrate(true);
+  }
+  auto source = io::open_source("replay:" + clip.string(), {});
+  if (!source) return source.error();
+  std::string last_refusal;
+  for (;;) {
+    auto frame = (*source)->read(std::chrono::milliseconds(60'000));
+    if (!frame) {
+      if (frame.error().code != Errc::kEndOfStream) return frame.error();
+      return make_error(Errc::kEndOfStream,
+                        fmt::format("{}: the clip ended before the capture did{}", clip.string(),
+                                    last_refusal.empty() ? "" : " (last refused: " + last_refusal + ")"));
+    }
+    if (auto r = (*pipe)->process(*frame); !r) return r.error();
+    for (auto& e : (*pipe)->take_capture_events()) {
+      if (e.kind == pipeline::CaptureEvent::Kind::kRefused) last_refusal = e.step + ": " + e.message;
+      if (events) events->push_back(std::move(e));
+    }
+    if (auto p = (*pipe)->take_captured_profile()) return std::move(*p);
+  }
+}
+
+pipeline::UserProfile transplant_expressions(const pipeline::UserProfile& user,
+                                             const pipeline::UserProfile& donor) {
+  pipeline::UserProfile out = user;
+  out.expressions.clear();
+  const float scale = eye_distance(user.neutral) / std::max(eye_distance(donor.neutral), 1e-6f);
+  for (const auto& e : donor.expressions) {
+    out.expressions.push_back({e.name, user.neutral + scale * (e.shape - donor.neutral), e.captured});
+  }
+  return out;
 }
 
 }  // namespace guise::eval

@@ -11,6 +11,7 @@
 
 #include "avatar/avatar.hpp"
 #include "core/result.hpp"
+#include "pipeline/pipeline.hpp"
 
 namespace guise::eval {
 
@@ -34,5 +35,22 @@ struct Performance {
 Result<Performance> perform(const avatar::Avatar& avatar, const std::vector<Act>& script,
                             cv::Size size, const std::filesystem::path& out, int fps = 30,
                             double ease_s = 0.3);
+
+/// \brief Replays \p clip through a Pipeline built from \p settings with the guided
+/// capture of the neutral face and \p expressions (Pipeline::start_expression_capture();
+/// empty: the neutral face alone, as `guisectl calibrate` captures it) from its first
+/// frame, and returns the profile made. \p events, if given, receives what the capture
+/// said. An error when the clip ends before the capture does, with its last refusal.
+Result<pipeline::UserProfile> capture_profile(const std::filesystem::path& clip,
+                                              const pipeline::Settings& settings,
+                                              std::vector<std::string> expressions,
+                                              std::vector<pipeline::CaptureEvent>* events = nullptr);
+
+/// \brief \p user's profile with \p donor's expressions moved onto it: each is \p user's
+/// neutral plus the donor's change from its own neutral, scaled by the ratio of the two
+/// neutrals' eye distances (both pose-normalised, model millimetres). The quality
+/// benchmark's stand-in for expressions its clip's person never shows on cue.
+pipeline::UserProfile transplant_expressions(const pipeline::UserProfile& user,
+                                             const pipeline::UserProfile& donor);
 
 }  // namespace guise::eval

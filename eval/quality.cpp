@@ -347,12 +347,13 @@ cv::Mat NaivePuppet::render(const track::Shape2D& driver_neutral, const track::S
 }
 
 Result<Replay> replay(const std::filesystem::path& clip, const pipeline::Settings& settings,
-                      const avatar::Avatar* avatar) {
+                      const avatar::Avatar* avatar, const pipeline::UserProfile* profile) {
   auto pipe = pipeline::Pipeline::create(settings);
   if (!pipe) return pipe.error();
   if (avatar != nullptr) {
     if (auto r = (*pipe)->use_avatar(*avatar); !r) return r.error();
   }
+  if (profile != nullptr) (*pipe)->use_profile(*profile);
   auto source = io::open_source("replay:" + clip.string(), {});
   if (!source) return source.error();
   Replay out;

@@ -142,10 +142,11 @@ struct Replay {
   std::vector<track::Shape2D> shape_points;
 };
 /// \brief Replays \p clip (anything `replay:` opens) through a Pipeline built from
-/// \p settings, showing \p avatar (or settings.avatar when null): what `guisectl replay`
-/// does, without the sink.
+/// \p settings, showing \p avatar (or settings.avatar when null), with \p profile in use
+/// when given: what `guisectl replay [--profile FILE]` does, without the sink.
 Result<Replay> replay(const std::filesystem::path& clip, const pipeline::Settings& settings,
-                      const avatar::Avatar* avatar = nullptr);
+                      const avatar::Avatar* avatar = nullptr,
+                      const pipeline::UserProfile* profile = nullptr);
 
 /// \brief features_of() each frame's \p points in \p frames (frames where \p ok is false
 /// are not found): the tracker's and the transfer's stages measured like the output.

@@ -8,8 +8,19 @@
 namespace guise::transfer {
 namespace {
 
+// R with its singular values clamped into [1 / g, g]; R itself (bit for bit) when they
+// already lie there or g <= 0.
+Eigen::MatrixXd limit_gain(Eigen::MatrixXd r, double g) {
+  if (g <= 0.0 || r.size() == 0) return r;
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(r, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::VectorXd s = svd.singularValues();
+  if (s.maxCoeff() <= g && s.minCoeff() >= 1.0 / g) return r;
+  const Eigen::VectorXd clamped = s.cwiseMax(1.0 / g).cwiseMin(g);
+  return svd.matrixU() * clamped.asDiagonal() * svd.matrixV().transpose();
+}
+
 // Eq. 9 (alpha > 0) or eq. 13-15 (alpha = 0) on rows/columns of any size.
-Eigen::MatrixXd solve(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, double a) {
+Eigen::MatrixXd solve_unlimited(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, double a) {
   const Eigen::Index n = pd.rows();
   const Eigen::MatrixXd id = Eigen::MatrixXd::Identity(n, n);
   const Eigen::MatrixXd ppt = pd * pd.transpose();
@@ -31,17 +42,22 @@ Eigen::MatrixXd solve(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, doub
   return qpt * inv;
 }
 
+Eigen::MatrixXd solve(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, double a, double g) {
+  return limit_gain(solve_unlimited(pd, qd, a), g);
+}
+
 }  // namespace
 
 Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
-                      const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha) {
+                      const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha,
+                      float max_gain) {
   const double a = std::clamp(static_cast<double>(alpha), 0.0, 1.0);
-  return solve(p.cast<double>(), q.cast<double>(), a).cast<float>();
+  return solve(p.cast<double>(), q.cast<double>(), a, max_gain).cast<float>();
 }
 
 Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                                const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q,
-                               float alpha) {
+                               float alpha, float max_gain) {
   const double a = std::clamp(static_cast<double>(alpha), 0.0, 1.0);
   Mapping r = Mapping::Zero();
   for (Block b : {Block::kEyes, Block::kEyebrows, Block::kMouth}) {
@@ -55,7 +71,7 @@ Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dy
       pb.row(i) = p.row(modes[i]).cast<double>();
       qb.row(i) = q.row(modes[i]).cast<double>();
     }
-    const Eigen::MatrixXd rb = solve(pb, qb, a);
+    const Eigen::MatrixXd rb = solve(pb, qb, a, max_gain);
     for (Eigen::Index i = 0; i < n; ++i) {
       for (Eigen::Index j = 0; j < n; ++j) r(modes[i], modes[j]) = static_cast<float>(rb(i, j));
     }

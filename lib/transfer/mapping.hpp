@@ -16,15 +16,24 @@ using Mapping = Eigen::Matrix<float, kBasisModes, kBasisModes>;
 /// R = Q P^T V~ S~^-1 U~^T over the non-zero singular values of P P^T. Columns of \p p and
 /// \p q are p_e and q_e (eq. 10-11). For 0 < alpha, R v = v exactly for v orthogonal to
 /// span(P). Deterministic.
+///
+/// \p max_gain > 0 bounds how much R may stretch or shrink any direction: its singular
+/// values are clamped into [1 / max_gain, max_gain] (R = U S V^T rebuilt with the clamped
+/// S; R is returned unchanged, bit for bit, when they already lie there). Pairs that
+/// disagree (a recorded expression whose change points almost where a synthetic one does
+/// but asks for a different answer) otherwise make R amplify by 40 or more along one
+/// direction and annihilate another, so that talking outside the expressions tears the
+/// avatar. 0: no bound (eq. 9 as written).
 Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
-                      const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha);
+                      const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha,
+                      float max_gain = 0.f);
 
 /// \brief solve_mapping() within each block of the basis (eq. 20: eyes, eyebrows,
 /// mouth/jaw): R is block-diagonal like Phi, so an expression pair that moves the mouth
 /// and the lids together cannot make the user's mouth move the avatar's lids. Each block
-/// keeps the properties of solve_mapping() on its own rows.
+/// keeps the properties of solve_mapping() on its own rows, \p max_gain included.
 Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                                const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q,
-                               float alpha);
+                               float alpha, float max_gain = 0.f);
 
 }  // namespace guise::transfer

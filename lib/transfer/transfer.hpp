@@ -44,6 +44,11 @@ struct TransferOptions {
   /// Weight of ||R - I||^2 in eq. 9 (the paper: 0.001). 1 = generic mapping (R = I),
   /// 0 = purely semantic (truncated SVD, eq. 14).
   float alpha = 0.001f;
+  /// Bound on how much R stretches or shrinks any direction of the user's deformation:
+  /// its singular values are kept within [1 / max_gain, max_gain] (solve_mapping()). The
+  /// synthetic pairs alone give 1.0-2.6; recorded expressions that disagree with them
+  /// gave up to 65 unbounded. 0: no bound.
+  float max_gain = 3.f;
   /// Fraction of the head's translation (relative to its neutral position, in face units)
   /// and of its scale change that moves the avatar; 0 pins the avatar in place.
   float translation_gain = 0.5f;

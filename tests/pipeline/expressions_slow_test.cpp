@@ -67,22 +67,15 @@ Settings mask_settings() {
 // The profile the guided capture makes of the driver's first three acts.
 const UserProfile& captured() {
   static const UserProfile profile = [] {
-    auto p = Pipeline::create(mask_settings());
-    EXPECT_TRUE(p.ok());
-    EXPECT_TRUE((*p)->start_expression_capture({"joy", "surprise"}).ok());
-    std::optional<UserProfile> made;
     std::vector<CaptureEvent> events;
-    run(**p, driver().clip, [&](int) {
-      for (auto& e : (*p)->take_capture_events()) events.push_back(std::move(e));
-      if (auto m = (*p)->take_captured_profile()) made = std::move(m);
-    });
+    auto made = eval::capture_profile(driver().clip, mask_settings(), {"joy", "surprise"}, &events);
     for (const auto& e : events) {
       if (e.kind != Kind::kPrepare && e.kind != Kind::kHold) {
         std::printf("[ capture  ] %s %s: %s\n", e.step.c_str(), to_string(e.kind), e.message.c_str());
       }
     }
-    EXPECT_TRUE(made) << "the capture did not complete";
-    return made.value_or(UserProfile{});
+    EXPECT_TRUE(made.ok()) << made.error().message;
+    return made.ok() ? *made : UserProfile{};
   }();
   return profile;
 }

@@ -126,5 +126,38 @@ TEST(Mapping, ByBlockMatchesTheWholeSolveForPairsInsideOneBlock) {
   }
 }
 
+// Two pairs whose user changes point almost the same way but ask for different avatar
+// changes (a recorded expression beside a synthetic one) make eq. 9 stretch the small
+// difference between them enormously; max_gain bounds every singular value of R, and
+// leaves an R already within the bound bit for bit as it was.
+TEST(Mapping, MaxGainBoundsHowMuchRStretchesOrShrinks) {
+  Cols p(kBasisModes, 2), q(kBasisModes, 2);
+  p.setZero();
+  q.setZero();
+  p(12, 0) = 10.f;                  // open_jaw, 10 mm
+  p(12, 1) = 10.f, p(13, 1) = 0.3f;  // the same and a little of the next mode
+  q(12, 0) = 10.f;
+  q(12, 1) = 10.f, q(13, 1) = 6.f;  // ... which the avatar turns into a large change
+  auto extreme = [](const Mapping& r) {
+    Eigen::JacobiSVD<Eigen::MatrixXf> svd(r);
+    return std::pair(svd.singularValues().maxCoeff(), svd.singularValues().minCoeff());
+  };
+  EXPECT_GT(extreme(solve_mapping(p, q, 1e-3f)).first, 10.f) << "the conflict stretches R unbounded";
+  for (float g : {2.f, 3.f}) {
+    const auto [bhi, blo] = extreme(solve_mapping(p, q, 1e-3f, g));
+    EXPECT_LE(bhi, g * (1.f + 1e-5f)) << g;
+    EXPECT_GE(blo, (1.f / g) * (1.f - 1e-5f)) << g;
+    const auto [chi, clo] = extreme(solve_mapping_by_block(p, q, 1e-3f, g));
+    EXPECT_LE(chi, g * (1.f + 1e-5f)) << g;
+    EXPECT_GE(clo, (1.f / g) * (1.f - 1e-5f)) << g;
+  }
+  // Consistent pairs (the avatar's change 1.5 times the user's) stay within the bound.
+  Cols pc, qc;
+  random_pq(6, pc, qc, 23);
+  qc = 1.5f * pc;
+  const Mapping a = solve_mapping(pc, qc, 1e-3f), b = solve_mapping(pc, qc, 1e-3f, 3.f);
+  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), sizeof(float) * a.size()));
+}
+
 }  // namespace
 }  // namespace guise::transfer
