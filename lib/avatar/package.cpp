@@ -7,7 +7,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -18,6 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "avatar/matte.hpp"
+#include "core/expressions.hpp"
 
 namespace guise::avatar {
 namespace {
@@ -380,12 +380,6 @@ std::string package_json(const Avatar& a, const std::string& image_file) {
     j["keyframes"] = k;
   }
   return j.dump(1) + "\n";
-}
-
-bool valid_keyframe_name(std::string_view name) {
-  return !name.empty() && name.size() <= 64 && std::all_of(name.begin(), name.end(), [](char ch) {
-    return std::isalnum(static_cast<unsigned char>(ch)) || ch == '-' || ch == '_';
-  });
 }
 
 bool valid_package_name(std::string_view name) {

@@ -29,10 +29,6 @@ Result<Avatar> parse_package(const std::string& json_text, const std::filesystem
 /// finite, inside the image, not degenerate (all points on a line or a dot).
 Result<void> validate_landmarks(const Landmarks& points, cv::Size size, const std::string& where);
 
-/// \brief Whether \p name may name an expression keyframe (and the user's matching
-/// expression in a profile): 1-64 letters, digits, '-' and '_' ("joy", "big-smile").
-bool valid_keyframe_name(std::string_view name);
-
 /// \brief The avatar.json text for \p a, with its image stored as \p image_file.
 std::string package_json(const Avatar& a, const std::string& image_file);
 

@@ -5,7 +5,7 @@
 
 #include <fmt/format.h>
 
-#include "avatar/package.hpp"
+#include "core/expressions.hpp"
 #include "core/landmarks.hpp"
 #include "core/option_check.hpp"
 #include "transfer/transfer.hpp"
@@ -77,7 +77,7 @@ Result<ExpressionCapture> ExpressionCapture::create(std::vector<std::string> exp
   }
   std::vector<std::string> steps{"neutral"};
   for (auto& e : expressions) {
-    if (!avatar::valid_keyframe_name(e) || e == "neutral") {
+    if (!valid_keyframe_name(e) || e == "neutral") {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("calibrate --expressions: '{}' is not an expression name "
                                     "(letters, digits, '-', '_', as the avatar's keyframes; "

@@ -15,7 +15,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "avatar/package.hpp"
+#include "core/expressions.hpp"
 
 namespace guise::pipeline {
 
@@ -164,7 +164,7 @@ Result<UserProfile> parse_profile(const std::string& text, const std::string& or
     if (!x.is_object()) return c.fail("/expressions", "expected {\"NAME\": {\"shape\": [...]}, ...}");
     for (const auto& [name, v] : x.items()) {
       const std::string path = "/expressions/" + name;
-      if (!avatar::valid_keyframe_name(name)) {
+      if (!valid_keyframe_name(name)) {
         return c.fail(path, "an expression name is 1-64 letters, digits, '-' or '_' (like joy, surprise)");
       }
       if (!v.is_object() || !v.contains("shape")) return c.fail(path, "expected {\"shape\": [68 [x, y, z] points]}");
