@@ -258,8 +258,7 @@ Result<void> Annotation::select_layer(const std::string& name) {
   const bool neutral = name.empty() || name == "neutral";
   if (!neutral && !valid_keyframe_name(name)) {
     return make_error(Errc::kInvalidArgument,
-                      fmt::format("'{}' is not a keyframe name: use 1-64 letters, digits, '-' "
-                                  "or '_' (like joy, surprise)", name));
+                      fmt::format("'{}' is not a keyframe name: use {}", name, kKeyframeNameRule));
   }
   if (drag_) end_drag();
   if (stroke_) end_matte_stroke();

@@ -302,8 +302,7 @@ Result<Avatar> parse_package(const std::string& text, const fs::path& dir, const
     if (!k.is_object()) return c.fail("/keyframes", "expected {\"NAME\": [68 [x, y] points], ...}");
     for (const auto& [kname, pts] : k.items()) {
       if (!valid_keyframe_name(kname)) {
-        return c.fail("/keyframes/" + kname,
-                      "a keyframe name is 1-64 letters, digits, '-' or '_' (like joy, surprise)");
+        return c.fail("/keyframes/" + kname, fmt::format("a keyframe name is {}", kKeyframeNameRule));
       }
       auto l = landmarks_at(c, pts, "/keyframes/" + kname, size);
       if (!l) return l.error();
@@ -410,8 +409,8 @@ Result<fs::path> save_package(const Avatar& a, const fs::path& user_dir, std::st
     const Keyframe& k = a.keyframes[i];
     if (!valid_keyframe_name(k.name)) {
       return make_error(Errc::kInvalidArgument,
-                        fmt::format("avatar '{}' not saved: keyframe name '{}': use 1-64 letters, "
-                                    "digits, '-' or '_' (like joy, surprise)", a.name, k.name));
+                        fmt::format("avatar '{}' not saved: keyframe name '{}': use {}", a.name,
+                                    k.name, kKeyframeNameRule));
     }
     for (std::size_t j = 0; j < i; ++j) {
       if (a.keyframes[j].name == k.name) {

@@ -18,6 +18,9 @@ inline bool valid_keyframe_name(std::string_view name) {
            ch == '-' || ch == '_';
   });
 }
+/// \brief valid_keyframe_name()'s rule in words, for the messages that refuse a name.
+inline constexpr std::string_view kKeyframeNameRule =
+    "1-64 letters, digits, '-' or '_' (like joy, surprise)";
 
 /// \brief The six basic expressions, in this order (also that of the synthesis).
 inline constexpr std::array<std::string_view, 6> kBasicExpressions = {

@@ -27,8 +27,6 @@ namespace {
 constexpr const char* kFixHint =
     "; fix the file (docs/profile.md), or remove it with `guisectl calibrate --reset` and "
     "calibrate again";
-// A name like an avatar keyframe's: letters, digits, '-' and '_'.
-
 struct Ctx {
   std::string origin;
   Error fail(const std::string& path, const std::string& what) const {
@@ -165,7 +163,7 @@ Result<UserProfile> parse_profile(const std::string& text, const std::string& or
     for (const auto& [name, v] : x.items()) {
       const std::string path = "/expressions/" + name;
       if (!valid_keyframe_name(name)) {
-        return c.fail(path, "an expression name is 1-64 letters, digits, '-' or '_' (like joy, surprise)");
+        return c.fail(path, fmt::format("an expression name is {}", kKeyframeNameRule));
       }
       if (!v.is_object() || !v.contains("shape")) return c.fail(path, "expected {\"shape\": [68 [x, y, z] points]}");
       auto s = shape_at(c, v["shape"], path + "/shape");
