@@ -42,22 +42,44 @@ Eigen::MatrixXd solve_unlimited(const Eigen::MatrixXd& pd, const Eigen::MatrixXd
   return qpt * inv;
 }
 
-Eigen::MatrixXd solve(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, double a, double g) {
-  return limit_gain(solve_unlimited(pd, qd, a), g);
+// The pairs' user changes P without the directions in which they barely move (P's singular
+// values in [kNull, floor)): there a pair's change is the tracker's jitter, and eq. 9
+// would fit the pairs' disagreement with a gain of 10 or more on it. Projected out, those
+// directions join the complement of span(P), where R v = v. P itself (bit for bit) when
+// no singular value lies there: directions below kNull are null already.
+Eigen::MatrixXd drop_weak_directions(const Eigen::MatrixXd& pd, double floor) {
+  constexpr double kNull = 1e-4;
+  if (floor <= 0.0 || pd.size() == 0) return pd;
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(pd, Eigen::ComputeFullU);
+  const Eigen::VectorXd& s = svd.singularValues();
+  Eigen::Index strong = 0;
+  bool weak = false;
+  for (Eigen::Index k = 0; k < s.size(); ++k) {
+    strong += s(k) >= floor ? 1 : 0;
+    weak = weak || (s(k) >= kNull && s(k) < floor);
+  }
+  if (!weak) return pd;
+  const Eigen::MatrixXd u = svd.matrixU().leftCols(strong);
+  return u * (u.transpose() * pd);
+}
+
+Eigen::MatrixXd solve(const Eigen::MatrixXd& pd, const Eigen::MatrixXd& qd, double a, double g,
+                      double floor) {
+  return limit_gain(solve_unlimited(drop_weak_directions(pd, floor), qd, a), g);
 }
 
 }  // namespace
 
 Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                       const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha,
-                      float max_gain) {
+                      float max_gain, float noise_floor) {
   const double a = std::clamp(static_cast<double>(alpha), 0.0, 1.0);
-  return solve(p.cast<double>(), q.cast<double>(), a, max_gain).cast<float>();
+  return solve(p.cast<double>(), q.cast<double>(), a, max_gain, noise_floor).cast<float>();
 }
 
 Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                                const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q,
-                               float alpha, float max_gain) {
+                               float alpha, float max_gain, float noise_floor) {
   const double a = std::clamp(static_cast<double>(alpha), 0.0, 1.0);
   Mapping r = Mapping::Zero();
   for (Block b : {Block::kEyes, Block::kEyebrows, Block::kMouth}) {
@@ -71,7 +93,7 @@ Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dy
       pb.row(i) = p.row(modes[i]).cast<double>();
       qb.row(i) = q.row(modes[i]).cast<double>();
     }
-    const Eigen::MatrixXd rb = solve(pb, qb, a, max_gain);
+    const Eigen::MatrixXd rb = solve(pb, qb, a, max_gain, noise_floor);
     for (Eigen::Index i = 0; i < n; ++i) {
       for (Eigen::Index j = 0; j < n; ++j) r(modes[i], modes[j]) = static_cast<float>(rb(i, j));
     }

@@ -24,16 +24,23 @@ using Mapping = Eigen::Matrix<float, kBasisModes, kBasisModes>;
 /// but asks for a different answer) otherwise make R amplify by 40 or more along one
 /// direction and annihilate another, so that talking outside the expressions tears the
 /// avatar. 0: no bound (eq. 9 as written).
+///
+/// \p noise_floor > 0 (in the shape's units, mm) leaves out of the fit the directions in
+/// which the pairs' user changes barely move: P's singular values below it (and above
+/// 1e-4, which is null already). Along them a recorded pair shows the tracker's jitter,
+/// not an expression, and R keeps v there (R v = v, as outside span(P)). R is unchanged,
+/// bit for bit, when no singular value of P lies in [1e-4, noise_floor).
 Mapping solve_mapping(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                       const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q, float alpha,
-                      float max_gain = 0.f);
+                      float max_gain = 0.f, float noise_floor = 0.f);
 
 /// \brief solve_mapping() within each block of the basis (eq. 20: eyes, eyebrows,
 /// mouth/jaw): R is block-diagonal like Phi, so an expression pair that moves the mouth
 /// and the lids together cannot make the user's mouth move the avatar's lids. Each block
-/// keeps the properties of solve_mapping() on its own rows, \p max_gain included.
+/// keeps the properties of solve_mapping() on its own rows, \p max_gain and
+/// \p noise_floor included.
 Mapping solve_mapping_by_block(const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& p,
                                const Eigen::Matrix<float, kBasisModes, Eigen::Dynamic>& q,
-                               float alpha, float max_gain = 0.f);
+                               float alpha, float max_gain = 0.f, float noise_floor = 0.f);
 
 }  // namespace guise::transfer

@@ -146,8 +146,10 @@ void Transfer::solve() {
     q.col(i) = qs[i];
   }
   pairs_ = static_cast<int>(ps.size());
-  r_ = options_.block_mapping ? solve_mapping_by_block(p, q, options_.alpha, options_.max_gain)
-                              : solve_mapping(p, q, options_.alpha, options_.max_gain);
+  r_ = options_.block_mapping ? solve_mapping_by_block(p, q, options_.alpha, options_.max_gain,
+                                                       options_.noise_floor)
+                              : solve_mapping(p, q, options_.alpha, options_.max_gain,
+                                              options_.noise_floor);
   phi_r_ = generic_basis() * r_;
 }
 
@@ -252,6 +254,7 @@ Result<void> TransferOptions::validate() const {
       .in_range("alpha", alpha, 0, 1)
       .require(max_gain == 0.f || (max_gain >= 1.f && std::isfinite(max_gain)),
                fmt::format("max_gain = {} must be 0 (no bound) or at least 1", max_gain))
+      .in_range("noise_floor", noise_floor, 0, 10)
       .in_range("translation_gain", translation_gain, 0, 1)
       .in_range("scale_gain", scale_gain, 0, 1)
       .in_range("residual_weight", residual_weight, 0, 1)

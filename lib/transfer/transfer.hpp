@@ -49,6 +49,12 @@ struct TransferOptions {
   /// synthetic pairs alone give 1.0-2.6; recorded expressions that disagree with them
   /// gave up to 65 unbounded. 0: no bound.
   float max_gain = 3.f;
+  /// Directions in which the expression pairs' user changes move less than this (in the
+  /// shape's units, mm) are left out of the semantic fit, R keeping them as they are
+  /// (solve_mapping()): along them a recorded expression shows the tracker's jitter. The
+  /// synthetic pairs alone have none between 1e-4 and 1.4 mm; a recorded joy and surprise
+  /// add 0.05-0.64 mm. 0: every direction is fitted.
+  float noise_floor = 1.f;
   /// Fraction of the head's translation (relative to its neutral position, in face units)
   /// and of its scale change that moves the avatar; 0 pins the avatar in place.
   float translation_gain = 0.5f;

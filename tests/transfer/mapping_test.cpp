@@ -159,5 +159,43 @@ TEST(Mapping, MaxGainBoundsHowMuchRStretchesOrShrinks) {
   EXPECT_EQ(0, std::memcmp(a.data(), b.data(), sizeof(float) * a.size()));
 }
 
+// The same conflict, seen as what it is: the second pair differs from the first by 0.3 mm
+// in mode 13, the tracker's jitter rather than an expression. With a noise floor of 1 mm
+// that direction leaves the fit: R neither stretches nor shrinks anything (unbounded,
+// max_gain 0), maps the jaw as both pairs agree, and keeps mode 13 as it is. Pairs whose
+// changes all lie well above the floor (and null directions) give R bit for bit as without
+// the floor.
+TEST(Mapping, NoiseFloorLeavesDirectionsThePairsBarelyMoveOutOfTheFit) {
+  Cols p(kBasisModes, 2), q(kBasisModes, 2);
+  p.setZero();
+  q.setZero();
+  p(12, 0) = 10.f;
+  p(12, 1) = 10.f, p(13, 1) = 0.3f;
+  q(12, 0) = 10.f;
+  q(12, 1) = 10.f, q(13, 1) = 6.f;
+  for (bool by_block : {false, true}) {
+    const Mapping r = by_block ? solve_mapping_by_block(p, q, 1e-3f, 0.f, 1.f)
+                               : solve_mapping(p, q, 1e-3f, 0.f, 1.f);
+    Eigen::JacobiSVD<Eigen::MatrixXf> svd(r);
+    EXPECT_LT(svd.singularValues().maxCoeff(), 1.5f) << by_block;
+    EXPECT_GT(svd.singularValues().minCoeff(), 1.f / 1.5f) << by_block;
+    EXPECT_NEAR(r(12, 12), 1.f, 2e-2f) << by_block;
+    EXPECT_NEAR(r(13, 13), 1.f, 2e-2f) << by_block;
+    const Mapping unfloored = by_block ? solve_mapping_by_block(p, q, 1e-3f, 0.f, 0.f)
+                                       : solve_mapping(p, q, 1e-3f, 0.f, 0.f);
+    EXPECT_GT(Eigen::JacobiSVD<Eigen::MatrixXf>(unfloored).singularValues().maxCoeff(), 10.f);
+  }
+  Cols pc, qc;
+  random_pq(6, pc, qc, 29);  // singular values of P around 5 sqrt(35): all above the floor
+  pc.row(0).setZero();       // and a null direction, left alone either way
+  for (bool by_block : {false, true}) {
+    const Mapping a = by_block ? solve_mapping_by_block(pc, qc, 1e-3f, 3.f, 0.f)
+                               : solve_mapping(pc, qc, 1e-3f, 3.f, 0.f);
+    const Mapping b = by_block ? solve_mapping_by_block(pc, qc, 1e-3f, 3.f, 1.f)
+                               : solve_mapping(pc, qc, 1e-3f, 3.f, 1.f);
+    EXPECT_EQ(0, std::memcmp(a.data(), b.data(), sizeof(float) * a.size())) << by_block;
+  }
+}
+
 }  // namespace
 }  // namespace guise::transfer

@@ -119,10 +119,11 @@ TEST(Transfer, KeyframePairsJoinTheSemanticTerm) {
   a.keyframes.push_back(k);
   // The semantic term alone: without the residual of the user's movement outside Phi, and
   // eq. 9 as written (this pair's lip movement and lip narrowing need a gain above the
-  // default bound).
+  // default bound, and parts of its 3 mm move fall below the default noise floor).
   TransferOptions o;
   o.residual_weight = 0.f;
   o.max_gain = 0.f;
+  o.noise_floor = 0.f;
   Transfer t(test::model(), o);
   ASSERT_TRUE(t.register_avatar(a).ok());
   const auto neutral = test::face_state(test::model().mean, 0, 0, 0, 2.f, {300, 200});
@@ -213,6 +214,8 @@ TEST(TransferOptions, DefaultsAreValidAndEachBadFieldIsNamed) {
   guise::test::expect_refused(O{}, [](O& o) { o.alpha = -1; }, "alpha");
   guise::test::expect_refused(O{}, [](O& o) { o.max_gain = 0.5f; }, "max_gain");
   guise::test::expect_refused(O{}, [](O& o) { o.max_gain = std::nanf(""); }, "max_gain");
+  guise::test::expect_refused(O{}, [](O& o) { o.noise_floor = -1.f; }, "noise_floor");
+  guise::test::expect_refused(O{}, [](O& o) { o.noise_floor = std::nanf(""); }, "noise_floor");
   guise::test::expect_refused(O{}, [](O& o) { o.translation_gain = std::nanf(""); }, "translation_gain");
   guise::test::expect_refused(O{}, [](O& o) { o.lift.iterations = 0; }, "iterations");
   guise::test::expect_refused(O{}, [](O& o) { o.lift.min_sigma_mm = 0; }, "min_sigma_mm");
