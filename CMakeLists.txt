@@ -50,6 +50,9 @@ pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
+# The pipewire sink (lib/io) and the e2e harness's consumer (tests/) when libpipewire-0.3
+# is there; without it guised builds and the sink says how to get it.
+pkg_check_modules(PIPEWIRE IMPORTED_TARGET libpipewire-0.3)
 
 include(GNUInstallDirs)
 set(GUISE_DATADIR "${CMAKE_INSTALL_FULL_DATADIR}/guise")

@@ -120,10 +120,9 @@ set_tests_properties(e2e.chromium PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN
 # mmdebstrap, at load 3.3, the consumer got 27.3 fps with no frame lost).
 # guise_pw_follow (tests/e2e/pipewire/follow.cpp): the harness's consumer that follows the
 # node across guised's restart, which pipewiresrc never does (it sets dont-reconnect).
-pkg_check_modules(PIPEWIRE_FOLLOW IMPORTED_TARGET libpipewire-0.3)
-if(PIPEWIRE_FOLLOW_FOUND)
+if(PIPEWIRE_FOUND)
   add_executable(guise_pw_follow e2e/pipewire/follow.cpp)
-  target_link_libraries(guise_pw_follow PRIVATE PkgConfig::PIPEWIRE_FOLLOW)
+  target_link_libraries(guise_pw_follow PRIVATE PkgConfig::PIPEWIRE)
 endif()
 add_test(NAME e2e.pipewire COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/pipewire/run ${PROJECT_BINARY_DIR})
 set_tests_properties(e2e.pipewire PROPERTIES ENVIRONMENT "${GUISE_TEST_ENV_PLAIN}" TIMEOUT 900

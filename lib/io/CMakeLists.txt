@@ -4,9 +4,7 @@ set(io_private opencv_videoio opencv_imgcodecs opencv_imgproc ${CMAKE_DL_LIBS})
 if(LIBCAMERA_FOUND)
   list(APPEND io_private PkgConfig::LIBCAMERA)
 endif()
-# The pipewire sink (a camera node for the portal, browsers, Flatpak apps) when
-# libpipewire-0.3 is there; without it guised builds and the sink says how to get it.
-pkg_check_modules(PIPEWIRE IMPORTED_TARGET libpipewire-0.3)
+# The pipewire sink (a camera node for the portal, browsers, Flatpak apps).
 if(PIPEWIRE_FOUND)
   list(APPEND io_private PkgConfig::PIPEWIRE)
 endif()

@@ -80,8 +80,8 @@ Result<ExpressionCapture> ExpressionCapture::create(std::vector<std::string> exp
     if (!valid_keyframe_name(e) || e == "neutral") {
       return make_error(Errc::kInvalidArgument,
                         fmt::format("calibrate --expressions: '{}' is not an expression name "
-                                    "(letters, digits, '-', '_', as the avatar's keyframes; "
-                                    "the neutral face is always captured first)", e));
+                                    "(like the avatar's keyframes, {}; the neutral face is "
+                                    "always captured first)", e, kKeyframeNameRule));
     }
     if (std::find(steps.begin(), steps.end(), e) != steps.end()) {
       return make_error(Errc::kInvalidArgument,
