@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -35,19 +36,29 @@ cv::Mat polygon_mask(cv::Size size, const avatar::Landmarks& p, PointRange point
   return mask;
 }
 
-// The synthetic interior's colour: the avatar's own mouth interior where it shows one
-// (kept dark); else its lips darkened to \p fallback's brightness, so a grey photo gets a
-// grey interior and a blue-lipped cartoon a dark blue one; else \p fallback.
+// The mean colour of the avatar's own mouth interior, if its picture shows one.
+std::optional<cv::Scalar> own_interior(const cv::Mat& framed, const avatar::Landmarks& p) {
+  if (inner_mouth_area(p) < 2 * kMinSampledInterior) return std::nullopt;
+  cv::Mat mask = polygon_mask(framed.size(), p, landmark::kInnerLips);
+  cv::erode(mask, mask, cv::Mat());
+  if (cv::countNonZero(mask) == 0) return std::nullopt;
+  return cv::mean(framed, mask);
+}
+
+// Whether the avatar's picture shows its teeth: an inside brighter than a throat is.
+bool shows_teeth(const cv::Mat& framed, const avatar::Landmarks& p) {
+  const auto inside = own_interior(framed, p);
+  return inside && luma_of(*inside) > kMaxInteriorLuma;
+}
+
+// The synthetic interior's colour: the avatar's own dark mouth interior where it shows
+// one; else (closed lips, or teeth, which paint_own_teeth() keeps) its lips darkened to
+// \p fallback's brightness, so a grey photo gets a grey interior, a colour photo a dark
+// tone of its own lips and a blue-lipped cartoon a dark blue one; else \p fallback.
 cv::Scalar interior_colour(const cv::Mat& framed, const avatar::Landmarks& p,
                            const cv::Scalar& fallback) {
-  if (inner_mouth_area(p) >= 2 * kMinSampledInterior) {
-    cv::Mat mask = polygon_mask(framed.size(), p, landmark::kInnerLips);
-    cv::erode(mask, mask, cv::Mat());
-    if (cv::countNonZero(mask) > 0) {
-      const cv::Scalar mean = cv::mean(framed, mask);
-      const double luma = luma_of(mean);
-      return luma > kMaxInteriorLuma ? mean * (kMaxInteriorLuma / luma) : mean;
-    }
+  if (const auto inside = own_interior(framed, p); inside && luma_of(*inside) <= kMaxInteriorLuma) {
+    return *inside;
   }
   cv::Mat lips = polygon_mask(framed.size(), p, landmark::kOuterLips);
   lips.setTo(0, polygon_mask(framed.size(), p, landmark::kInnerLips));
@@ -284,6 +295,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   mesh_ = std::move(*mesh);
   gaze_.prepare(texture_, framed_points_, pupils, avatar.has_pupils, options_.gaze);
   interior_colour_ = interior_colour(framed_, framed_points_, options_.mouth_colour);
+  own_teeth_ = shows_teeth(framed_, framed_points_);
   cpu_.set_mesh(mesh_, texture_);
   textured_ = texture_.clone();
   if (options_.texture) {
@@ -422,6 +434,7 @@ Result<void> AvatarRenderer::render(const RenderInput& input, const OralCavityIn
                                    oral->confidence, interior_colour_, oral_, mouth_scratch_);
     last_user_mouth_ = r.ok() && *r;
   }
+  if (own_teeth_) paint_own_teeth(px, framed_, framed_points_, input.target, mouth_scratch_);
   return {};
 }
 

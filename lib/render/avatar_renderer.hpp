@@ -176,6 +176,7 @@ class AvatarRenderer {
   avatar::Landmarks framed_points_;
   bool photo_ = false;
   cv::Scalar interior_colour_;
+  bool own_teeth_ = false;  // the avatar's picture shows its teeth: paint_own_teeth()
   std::vector<cv::Point2f> targets_;
   TextureSynth texture_synth_;
   cv::Mat textured_;           // texture_ plus the texture basis' change (inside its box)

@@ -20,6 +20,7 @@ static_assert(landmark::kInnerLips.first == 60 && landmark::kInnerLips.count == 
 constexpr std::array<std::array<int, 3>, 6> kMouthTriangles = {
     {{60, 61, 67}, {61, 62, 66}, {61, 66, 67}, {62, 63, 65}, {62, 65, 66}, {63, 64, 65}}};
 constexpr float kFar = 16000.f;
+constexpr float kTeethEdge = 0.06f;  // paint_own_teeth(): the soft inner edge, of the width
 
 cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
 
@@ -230,6 +231,130 @@ void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const 
         px[x][c] =
             cv::saturate_cast<uchar>(px[x][c] * (1 - a) + static_cast<float>(colour[c]) * k * a);
       }
+    }
+  }
+}
+
+namespace {
+
+// The inner lips in the mouth's own frame: the origin at the corner 60, u along the axis to
+// 64 and v across it (down on an upright face), both in units of the axis' length. The
+// upper lip runs 60-61-62-63-64, the lower 60-67-66-65-64.
+struct MouthAxes {
+  cv::Point2f origin, along, across;
+  float length = 0;
+  std::array<float, 5> upper_u, upper_v, lower_u, lower_v;
+};
+
+bool mouth_axes(const avatar::Landmarks& p, MouthAxes& m) {
+  using namespace landmark;
+  m.origin = pt(p, kInnerRight);
+  const cv::Point2f d = pt(p, kInnerLeft) - m.origin;
+  m.length = std::hypot(d.x, d.y);
+  if (!(m.length >= 1.f)) return false;
+  m.along = d * (1.f / m.length);
+  m.across = cv::Point2f(-m.along.y, m.along.x);
+  constexpr std::array<int, 5> upper = {60, 61, 62, 63, 64}, lower = {60, 67, 66, 65, 64};
+  for (std::size_t k = 0; k < 5; ++k) {
+    const cv::Point2f a = pt(p, upper[k]) - m.origin, b = pt(p, lower[k]) - m.origin;
+    m.upper_u[k] = a.dot(m.along) / m.length;
+    m.upper_v[k] = a.dot(m.across) / m.length;
+    m.lower_u[k] = b.dot(m.along) / m.length;
+    m.lower_v[k] = b.dot(m.across) / m.length;
+  }
+  return true;
+}
+
+// The lip line \p v over \p u (a polyline from corner to corner) at \p x.
+float lip_at(const std::array<float, 5>& u, const std::array<float, 5>& v, float x) {
+  if (x <= u[0]) return v[0];
+  for (std::size_t k = 1; k < 5; ++k) {
+    if (x <= u[k]) {
+      const float span = u[k] - u[k - 1];
+      const float t = span > 1e-6f ? (x - u[k - 1]) / span : 1.f;
+      return v[k - 1] + t * (v[k] - v[k - 1]);
+    }
+  }
+  return v[4];
+}
+
+cv::Vec3f bilinear(const cv::Mat& img, cv::Point2f q) {
+  const float x = std::clamp(q.x, 0.f, static_cast<float>(img.cols - 1));
+  const float y = std::clamp(q.y, 0.f, static_cast<float>(img.rows - 1));
+  const int x0 = std::min(static_cast<int>(x), img.cols - 2 < 0 ? 0 : img.cols - 2);
+  const int y0 = std::min(static_cast<int>(y), img.rows - 2 < 0 ? 0 : img.rows - 2);
+  const int x1 = std::min(x0 + 1, img.cols - 1), y1 = std::min(y0 + 1, img.rows - 1);
+  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
+  const auto& a = img.at<cv::Vec3b>(y0, x0);
+  const auto& b = img.at<cv::Vec3b>(y0, x1);
+  const auto& c = img.at<cv::Vec3b>(y1, x0);
+  const auto& d = img.at<cv::Vec3b>(y1, x1);
+  cv::Vec3f r;
+  for (int k = 0; k < 3; ++k) {
+    r[k] = (a[k] * (1 - fx) + b[k] * fx) * (1 - fy) + (c[k] * (1 - fx) + d[k] * fx) * fy;
+  }
+  return r;
+}
+
+}  // namespace
+
+void paint_own_teeth(cv::Mat& out, const cv::Mat& avatar_image,
+                     const avatar::Landmarks& avatar_points, const avatar::Landmarks& target,
+                     MouthScratch& scratch) {
+  if (avatar_image.empty() || avatar_image.type() != CV_8UC3) return;
+  if (!inner_finite(target) || !inner_finite(avatar_points) || inner_mouth_area(target) < 1.f) {
+    return;
+  }
+  MouthAxes t, a;
+  if (!mouth_axes(target, t) || !mouth_axes(avatar_points, a)) return;
+  const cv::Rect box = inner_box(target, out.size());
+  if (box.empty()) return;
+  scratch.reserve(box.size());
+  cv::Mat mask = scratch.mask(cv::Rect(0, 0, box.width, box.height));
+  zero(mask);
+  std::array<cv::Point2f, 8> poly;
+  inner_polygon(target, box.tl(), poly);
+  fill_polygon_coverage(mask, poly.data(), 8);
+  const float px_per_unit = t.length;  // target pixels per unit of v
+  // the teeth's edge towards the interior between them: soft, like the shadow a mouth's
+  // inside casts, over kTeethEdge of the mouth's width (at least 1.5 px)
+  const float soft = std::max(kMinFeatherPx, kTeethEdge * t.length);
+  const auto edge = [&](float inside_units) {
+    const float e = std::clamp(inside_units * px_per_unit / soft + 0.5f, 0.f, 1.f);
+    return e * e * (3 - 2 * e);
+  };
+  cv::Mat dst = out(box);
+  for (int y = 0; y < box.height; ++y) {
+    const uchar* mk = mask.ptr<uchar>(y);
+    cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < box.width; ++x) {
+      if (!mk[x]) continue;
+      const cv::Point2f q = cv::Point2f(static_cast<float>(x + box.x), static_cast<float>(y + box.y)) -
+                            t.origin;
+      const float u = q.dot(t.along) / t.length, v = q.dot(t.across) / t.length;
+      const float top = lip_at(t.upper_u, t.upper_v, u), bottom = lip_at(t.lower_u, t.lower_v, u);
+      const float top0 = lip_at(a.upper_u, a.upper_v, u), bottom0 = lip_at(a.lower_u, a.lower_v, u);
+      const float gap = bottom - top, gap0 = bottom0 - top0;
+      if (!(gap0 > 0.f)) continue;  // the avatar shows no inside in this column
+      float v0, cover = 1.f;
+      if (gap <= gap0) {  // opened less than the avatar's own: the whole inside, squeezed
+        v0 = top0 + (v - top) * gap0 / std::max(gap, 1e-6f);
+      } else {  // each half with its lip, the interior between them
+        const float half = 0.5f * gap0;
+        const float from_top = v - top, from_bottom = bottom - v;
+        if (from_top <= from_bottom) {
+          v0 = top0 + from_top;
+          cover = edge(half - from_top);
+        } else {
+          v0 = bottom0 - from_bottom;
+          cover = edge(half - from_bottom);
+        }
+      }
+      const float w = mk[x] * (1.f / 255) * cover;
+      if (w <= 0.f) continue;
+      const cv::Point2f s = a.origin + a.along * (u * a.length) + a.across * (v0 * a.length);
+      const cv::Vec3f c = bilinear(avatar_image, s);
+      for (int k = 0; k < 3; ++k) px[x][k] = cv::saturate_cast<uchar>(px[x][k] * (1 - w) + c[k] * w);
     }
   }
 }

@@ -61,6 +61,19 @@ Result<bool> composite_oral_cavity(RenderedFrame& out, const CameraFrame& camera
 void paint_synthetic_mouth(cv::Mat& out, const avatar::Landmarks& target, const cv::Scalar& colour,
                            float mouth_openness, float feather, MouthScratch& scratch);
 
+/// \brief Puts the avatar's own teeth back into the open mouth of \p target: for an
+/// avatar whose picture shows its mouth's inside (a smile with its teeth), the upper part
+/// of that inside (\p avatar_points' inner lips 60-67 in \p avatar_image, the framed
+/// avatar) goes with the upper lip and the lower part with the lower lip, each at its own
+/// height, so the teeth part as the mouth opens and what is between them (the synthetic or
+/// the user's interior, painted before) shows. A mouth opened less than the avatar's own
+/// squeezes the whole inside between the lips; at the avatar's own shape the inside comes
+/// back pixel for pixel. Columns are taken along the mouth's axis (60 to 64), so a rolled
+/// head keeps them. No camera pixel is involved. \p out and \p avatar_image are BGR.
+void paint_own_teeth(cv::Mat& out, const cv::Mat& avatar_image,
+                     const avatar::Landmarks& avatar_points, const avatar::Landmarks& target,
+                     MouthScratch& scratch);
+
 /// \brief A face's mouth opening for RenderInput::mouth_openness: the inner-lip gap
 /// (62-66) over half the inner mouth width (60-64), clamped to 0..1. 0 for NaN input.
 float mouth_openness_of(const avatar::Landmarks& points);

@@ -197,6 +197,72 @@ TEST(OralCavity, TheMouthTakesTheAvatarsColoursAndFadesInUnderTheLips) {
   EXPECT_LT(edge_change, mid_change / 2) << "the interior fades in under the lip";
 }
 
+// A smiling photo: the mask in grey (a photo, not a drawing), its inner lips parted by
+// 14 px and white teeth painted between them.
+const avatar::Avatar& smiling_photo() {
+  static const avatar::Avatar a = [] {
+    avatar::Avatar s = avatar::make_builtin_avatar("mask", 512).value();
+    cv::cvtColor(s.image, s.image, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(s.image, s.image, cv::COLOR_GRAY2BGR);
+    for (int x = 0; x < s.image.cols; ++x) {
+      s.image.at<cv::Vec3b>(0, x) = cv::Vec3b::all(static_cast<uchar>(x % 200));
+    }
+    for (int i : {65, 66, 67}) s.landmarks(i, 1) += 14;
+    std::vector<cv::Point> inner;
+    for (int i = 60; i < 68; ++i) inner.emplace_back(cvRound(s.landmarks(i, 0)), cvRound(s.landmarks(i, 1)));
+    cv::fillPoly(s.image, std::vector<std::vector<cv::Point>>{inner}, cv::Scalar::all(235));
+    return s;
+  }();
+  return a;
+}
+
+// The mean grey level of the 3x3 pixels round \p p (of a grey picture).
+int grey_at(const cv::Mat& img, cv::Point2f p) {
+  return cvRound(cv::mean(img(cv::Rect(cvRound(p.x) - 1, cvRound(p.y) - 1, 3, 3)))[1]);
+}
+
+TEST(OralCavity, APhotosOwnTeethStayAndPartWithTheLips) {
+  ASSERT_FALSE(is_drawing(smiling_photo().image));
+  for (MouthMode mode : {MouthMode::kSynthetic, MouthMode::kUser}) {
+    SCOPED_TRACE(std::string(to_string(mode)));
+    RenderOptions o;
+    o.backend = Backend::kCpu;
+    o.mouth = mode;
+    auto r = AvatarRenderer::create(o).value();
+    ASSERT_TRUE(r->set_avatar(smiling_photo()).ok());
+    Frames f;
+    OralCavityInput oral{&f.camera, user_face(30), kConfident};
+    // At rest the avatar's own mouth comes back as it is: its teeth, not a dark fill.
+    const RenderInput rest = r->neutral_input();
+    ASSERT_TRUE(r->render(rest, &oral, f.out).ok());
+    const cv::Point2f mid0 = 0.5f * (cv::Point2f(rest.target(62, 0), rest.target(62, 1)) +
+                                     cv::Point2f(rest.target(66, 0), rest.target(66, 1)));
+    EXPECT_GT(grey_at(f.out.pixels(), mid0), 200) << "the teeth show at rest";
+    // Opened wide: the teeth go with their lips, upper and lower, and the mouth's inside
+    // shows between them.
+    RenderInput open = rest;
+    open.target = test::open_mouth(rest.target, 30);
+    open.mouth_openness = mouth_openness_of(open.target);
+    for (bool rolled : {false, true}) {
+      SCOPED_TRACE(rolled ? "rolled 20 degrees" : "upright");
+      RenderInput in = open;
+      if (rolled) in.target = test::rotate(open.target, 20);
+      ASSERT_TRUE(r->render(in, &oral, f.out).ok());
+      const cv::Point2f top(in.target(62, 0), in.target(62, 1)), bottom(in.target(66, 0), in.target(66, 1));
+      const cv::Point2f down = (bottom - top) * (1.f / static_cast<float>(cv::norm(bottom - top)));
+      EXPECT_GT(grey_at(f.out.pixels(), top + 3.f * down), 200) << "the upper teeth under the upper lip";
+      EXPECT_GT(grey_at(f.out.pixels(), bottom - 3.f * down), 200) << "the lower teeth over the lower lip";
+      const int between = grey_at(f.out.pixels(), 0.5f * (top + bottom));
+      if (mode == MouthMode::kSynthetic) {
+        EXPECT_LT(between, 120) << "the synthetic interior, dark, between them";
+      } else {  // the user's inside at its brightness: the green camera's grey, 150
+        EXPECT_NEAR(between, 150, 20) << "the user's interior between them";
+      }
+      EXPECT_EQ(green_pixels(f.out.pixels()), 0) << "the user's colour never";
+    }
+  }
+}
+
 TEST(OralCavity, SyntheticMouthNeverShowsTheCamera) {
   auto r = renderer(MouthMode::kSynthetic);
   Frames f;
