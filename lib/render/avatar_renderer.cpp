@@ -293,7 +293,7 @@ Result<void> AvatarRenderer::set_avatar(const avatar::Avatar& avatar) {
   texture_ = framed.clone();
   framed_points_ = points;
   mesh_ = std::move(*mesh);
-  gaze_.prepare(texture_, framed_points_, pupils, avatar.has_pupils, options_.gaze);
+  gaze_.prepare(texture_, framed_points_, pupils, avatar.has_pupils, options_.gaze, photo_);
   interior_colour_ = interior_colour(framed_, framed_points_, options_.mouth_colour);
   own_teeth_ = shows_teeth(framed_, framed_points_);
   cpu_.set_mesh(mesh_, texture_);

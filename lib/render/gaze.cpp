@@ -16,6 +16,8 @@ constexpr float kLidMarginFrac = 0.03f;  // x corner distance: keep the lid line
 constexpr float kMinCornerPx = 1.0f;
 constexpr float kMinIrisPx = 1.0f;
 constexpr int kMinVisiblePixels = 3;
+constexpr float kCutPx = 1.f;        // a photo's iris is cut this far beyond its radius
+constexpr float kCutInsidePx = 1.f;  // and this far inside the lid polygon
 constexpr float kPupilFrac = 0.45f;  // synthetic pupil radius / iris radius
 const cv::Scalar kDefaultSclera(225, 228, 232);
 constexpr int kShift = 4;  // fillPoly fixed point
@@ -114,7 +116,10 @@ cv::Point2f pupil_absolute(const avatar::Landmarks& points, int eye, cv::Point2f
 
 void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
                         const std::array<avatar::Pupil, 2>& pupils, bool has_pupils,
-                        const GazeOptions& options) {
+                        const GazeOptions& options, bool photo) {
+  // A photo: the cut and the sprite's reach (below); a drawing: the tighter cut as before.
+  const float cut_px = photo ? kCutPx : 0.5f, reach_px = photo ? 1.f : 0.f;
+  const float cut_inside_px = photo ? kCutInsidePx : 0.f;
   options_ = options;
   mask_.create(framed.size(), CV_8UC1);
   const cv::Rect frame(cv::Point(0, 0), framed.size());
@@ -128,7 +133,12 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
     bool extracted = false;
     if (has_pupils && std::isfinite(centre.x) && std::isfinite(centre.y) && std::isfinite(radius) &&
         radius >= kMinIrisPx && radius < framed.cols) {
-      const int half = static_cast<int>(std::ceil(radius)) + 1;
+      // The iris is cut out of the texture to kCutPx beyond its radius, and the sprite
+      // reaches one pixel further with the photo's own pixels: at rest the sprite covers
+      // all that was cut, so the eye comes back as it was, with no ring of sclera fill
+      // round the iris.
+      const float cut = radius + cut_px;
+      const int half = static_cast<int>(std::ceil(cut)) + 2;
       const cv::Point origin(cvFloor(centre.x) - half, cvFloor(centre.y) - half);
       const int side = 2 * half + 1;
       const cv::Rect box(origin, cv::Size(side, side));
@@ -158,30 +168,7 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
         }
       }
       if (visible >= kMinVisiblePixels) {
-        eye.sprite.create(side, side, CV_8UC4);
-        for (int y = 0; y < side; ++y) {
-          for (int x = 0; x < side; ++x) {
-            const float rho = std::hypot(origin.x + x - centre.x, origin.y + y - centre.y);
-            cv::Vec3b colour = patch.at<cv::Vec3b>(y, x);
-            const bool seen = lids.at<uchar>(y, x) && frame.contains(origin + cv::Point(x, y));
-            if (!seen) {
-              int b = std::min(static_cast<int>(rho), bins - 1);
-              int lo = b, hi = b;  // nearest radius with visible pixels
-              while (lo >= 0 && count[lo] == 0) --lo;
-              while (hi < bins && count[hi] == 0) ++hi;
-              b = lo < 0 ? hi : (hi >= bins ? lo : (b - lo <= hi - b ? lo : hi));
-              const cv::Vec3d m = sum[b] / count[b];
-              colour = cv::Vec3b(cv::saturate_cast<uchar>(m[0]), cv::saturate_cast<uchar>(m[1]),
-                                 cv::saturate_cast<uchar>(m[2]));
-            }
-            const float alpha = std::clamp(radius + 0.5f - rho, 0.f, 1.f);
-            eye.sprite.at<cv::Vec4b>(y, x) =
-                cv::Vec4b(colour[0], colour[1], colour[2], cv::saturate_cast<uchar>(255 * alpha));
-          }
-        }
-        eye.centre = centre - cv::Point2f(origin);
-        extracted = true;
-        // Empty the eye in the texture: the iris is painted per frame where the user looks.
+        // The sclera's colour: the median of the eye beside the iris.
         std::vector<uchar> sclera[3];
         cv::Rect wide = cv::boundingRect(std::vector<cv::Point>(poly.begin(), poly.end()));
         wide = cv::Rect(origin.x + (wide.x >> kShift) - 2, origin.y + (wide.y >> kShift) - 2,
@@ -208,10 +195,45 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
             fill[k] = *mid;
           }
         }
+        // The sprite: what the lids show of the iris and the ring round it, the photo's own
+        // pixels; under the lids the iris from its radial profile and the ring as sclera.
+        eye.sprite.create(side, side, CV_8UC4);
+        for (int y = 0; y < side; ++y) {
+          for (int x = 0; x < side; ++x) {
+            const float rho = std::hypot(origin.x + x - centre.x, origin.y + y - centre.y);
+            cv::Vec3b colour = patch.at<cv::Vec3b>(y, x);
+            const bool seen = lids.at<uchar>(y, x) && frame.contains(origin + cv::Point(x, y));
+            if (!seen && photo && rho > radius) {
+              colour = fill;
+            } else if (!seen) {
+              int b = std::min(static_cast<int>(rho), bins - 1);
+              int lo = b, hi = b;  // nearest radius with visible pixels
+              while (lo >= 0 && count[lo] == 0) --lo;
+              while (hi < bins && count[hi] == 0) ++hi;
+              b = lo < 0 ? hi : (hi >= bins ? lo : (b - lo <= hi - b ? lo : hi));
+              const cv::Vec3d m = sum[b] / count[b];
+              colour = cv::Vec3b(cv::saturate_cast<uchar>(m[0]), cv::saturate_cast<uchar>(m[1]),
+                                 cv::saturate_cast<uchar>(m[2]));
+            }
+            const float alpha = std::clamp(cut + reach_px - rho, 0.f, 1.f);
+            eye.sprite.at<cv::Vec4b>(y, x) =
+                cv::Vec4b(colour[0], colour[1], colour[2], cv::saturate_cast<uchar>(255 * alpha));
+          }
+        }
+        eye.centre = centre - cv::Point2f(origin);
+        extracted = true;
+        // Empty the eye in the texture: the iris is painted per frame where the user looks.
+        // The cut stays a pixel inside the lid polygon the iris is painted in: that
+        // polygon's anti-aliased edge then lies over the photo's own lid line, not over
+        // the sclera fill (which showed as a light line along the lids).
+        cv::Mat cut_mask(wide.size(), CV_8UC1, cv::Scalar(0));
+        lid_polygon(framed_points, e, kLidMarginFrac * c.len + cut_inside_px, cv::Point2f(wide.tl()),
+                    poly);
+        cv::fillConvexPoly(cut_mask, poly.data(), 6, cv::Scalar(255), cv::LINE_8, kShift);
         for (int y = 0; y < wide.height; ++y) {
           for (int x = 0; x < wide.width; ++x) {
             const float rho = std::hypot(wide.x + x - centre.x, wide.y + y - centre.y);
-            if (eye_mask.at<uchar>(y, x) && rho <= radius + 1.5f)
+            if (cut_mask.at<uchar>(y, x) && rho <= cut + 1.f - reach_px)
               framed.at<cv::Vec3b>(wide.y + y, wide.x + x) = fill;
           }
         }

@@ -36,9 +36,14 @@ class GazeSynth {
   /// \brief Extracts the iris sprites from \p framed (the framed avatar image, BGR) and
   /// removes the irises from it (sclera colour), so a warped texture shows empty eyes.
   /// \p pupils are in framed coordinates; \p has_pupils false draws synthetic irises.
+  /// For a \p photo the iris is cut a pixel wider and a pixel inside the lids, and its
+  /// sprite covers all that was cut with the photo's own pixels, so at rest the eye comes
+  /// back as it was: a photo's soft iris edge otherwise shows a light ring of sclera fill
+  /// round the iris and along the lids. A drawing's flat sclera hides that ring, and its
+  /// eyes keep the tighter cut.
   void prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
                const std::array<avatar::Pupil, 2>& pupils, bool has_pupils,
-               const GazeOptions& options);
+               const GazeOptions& options, bool photo = false);
   /// \brief Paints both eyes into \p out (BGR). Allocation-free after prepare().
   void paint(cv::Mat& out, const avatar::Landmarks& target,
              const std::array<cv::Point2f, 2>& pupil_rel, const std::array<float, 2>& eye_openness);

@@ -15,6 +15,7 @@ constexpr float kShiftTolerancePx = 1.5f;
 constexpr int kDarkLuma =
     60;  // the mask's pupils are (15,15,15); nothing else in its eyes is that dark
 constexpr double kColourTolerance = 40;
+constexpr double kRestTolerance = 24;  // grey levels: a photo's eye at rest
 
 struct Out {
   BufferPool pool;
@@ -179,6 +180,36 @@ TEST(Gaze, IrisPartsHiddenByTheLidsAreFilledByCircularSymmetry) {
   EXPECT_LT(cv::norm(cv::Vec3d(ring) - cv::Vec3d(180, 60, 20)), kColourTolerance) << ring;
   const cv::Vec3b centre = out.frame.pixels().at<cv::Vec3b>(cvRound(pos.y), cvRound(pos.x));
   EXPECT_LT(cv::norm(cv::Vec3d(centre) - cv::Vec3d(20, 20, 20)), kColourTolerance) << centre;
+}
+
+TEST(Gaze, APhotosEyeAtRestComesBackAsItWas) {
+  // A photo's iris has a soft edge: the mask, blurred, with a grain no drawing has.
+  avatar::Avatar photo = avatar::make_builtin_avatar("mask", 512).value();
+  cv::GaussianBlur(photo.image, photo.image, cv::Size(7, 7), 2.0);
+  for (int x = 0; x < photo.image.cols; ++x) {
+    photo.image.at<cv::Vec3b>(0, x) = cv::Vec3b::all(static_cast<uchar>(x % 200));
+  }
+  ASSERT_FALSE(is_drawing(photo.image));
+  ASSERT_TRUE(photo.has_pupils);
+  auto r = renderer(photo);
+  Out out({1280, 720});
+  ASSERT_TRUE(r->render(r->neutral_input(), nullptr, out.frame).ok());
+  for (int e = 0; e < 2; ++e) {
+    SCOPED_TRACE(e == 0 ? "right eye" : "left eye");
+    cv::Rect box = eye_box(r->neutral_target(), e);
+    box = cv::Rect(box.x - 2, box.y - 2, box.width + 4, box.height + 4);
+    cv::Mat d;
+    cv::absdiff(out.frame.pixels()(box), r->framed_avatar()(box), d);
+    cv::Mat grey;
+    cv::cvtColor(d, grey, cv::COLOR_BGR2GRAY);
+    double worst = 0;
+    cv::minMaxLoc(grey, nullptr, &worst);
+    // No ring of sclera fill round the iris, no light line along the lids: with the
+    // drawings' tighter cut the iris' soft edge gives way to the fill over a pixel all
+    // round (here 52 grey levels at worst, 2.0 on average; 12 and under 1 now).
+    EXPECT_LT(worst, kRestTolerance) << "the largest difference in the eye";
+    EXPECT_LT(cv::mean(grey)[0], 1.0);
+  }
 }
 
 }  // namespace
