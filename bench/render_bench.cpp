@@ -19,6 +19,7 @@
 #include "core/pixel_format.hpp"
 #include "render/avatar_renderer.hpp"
 #include "render/gles_warper.hpp"
+#include "render/oral_cavity.hpp"
 #include "render/texture_basis.hpp"
 #include "track/shape_model.hpp"
 #include "transfer/transfer.hpp"
@@ -205,6 +206,25 @@ void BM_TransferRenderYuyvPhotoColour(benchmark::State& s) {
   transfer_render_yuyv(s, false, astronaut(), "#2a5d8f");
 }
 
+// The astronaut's own teeth put back into her mouth opened by 20 px at 1280x720, alone
+// (paint_own_teeth(), part of every frame of BM_TransferRenderYuyvPhotoBlur).
+void BM_OwnTeeth(benchmark::State& state) {
+  if (!astronaut()) return state.SkipWithError("astronaut.png missing or not annotated: scripts/fetch-data");
+  RenderOptions o;
+  o.output = kOutput;
+  o.backend = Backend::kCpu;
+  auto r = AvatarRenderer::create(o).value();
+  if (auto s = r->set_avatar(*astronaut()); !s) return state.SkipWithError(s.error().message.c_str());
+  avatar::Landmarks target = r->neutral_target();
+  for (int i : {65, 66, 67}) target(i, 1) += 20.f;
+  cv::Mat out = r->framed_avatar().clone();
+  MouthScratch scratch;
+  for (auto _ : state) {
+    paint_own_teeth(out, r->framed_avatar(), r->neutral_target(), target, scratch);
+    benchmark::DoNotOptimize(out.data);
+  }
+}
+
 // Switching to an imported photo at 1280x720: framing, backdrop, matte, irises, mesh.
 void BM_AvatarSwitchPhoto(benchmark::State& state) {
   cv::setNumThreads(1);
@@ -330,6 +350,7 @@ BENCHMARK(BM_RenderCpuTexturePlusYuyvCached)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TransferRenderYuyv)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TransferRenderYuyvPhotoBlur)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TransferRenderYuyvPhotoColour)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_OwnTeeth)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_AvatarSwitchPhoto)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TransferRenderYuyvTexture)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TextureSynth)->Unit(benchmark::kMillisecond);

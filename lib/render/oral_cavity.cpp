@@ -21,6 +21,7 @@ constexpr std::array<std::array<int, 3>, 6> kMouthTriangles = {
     {{60, 61, 67}, {61, 62, 66}, {61, 66, 67}, {62, 63, 65}, {62, 65, 66}, {63, 64, 65}}};
 constexpr float kFar = 16000.f;
 constexpr float kTeethEdge = 0.06f;  // paint_own_teeth(): the soft inner edge, of the width
+constexpr int kLipSamples = 32;      // paint_own_teeth(): the lip lines tabulated this finely
 
 cv::Point2f pt(const avatar::Landmarks& p, int i) { return {p(i, 0), p(i, 1)}; }
 
@@ -278,24 +279,6 @@ float lip_at(const std::array<float, 5>& u, const std::array<float, 5>& v, float
   return v[4];
 }
 
-cv::Vec3f bilinear(const cv::Mat& img, cv::Point2f q) {
-  const float x = std::clamp(q.x, 0.f, static_cast<float>(img.cols - 1));
-  const float y = std::clamp(q.y, 0.f, static_cast<float>(img.rows - 1));
-  const int x0 = std::min(static_cast<int>(x), img.cols - 2 < 0 ? 0 : img.cols - 2);
-  const int y0 = std::min(static_cast<int>(y), img.rows - 2 < 0 ? 0 : img.rows - 2);
-  const int x1 = std::min(x0 + 1, img.cols - 1), y1 = std::min(y0 + 1, img.rows - 1);
-  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
-  const auto& a = img.at<cv::Vec3b>(y0, x0);
-  const auto& b = img.at<cv::Vec3b>(y0, x1);
-  const auto& c = img.at<cv::Vec3b>(y1, x0);
-  const auto& d = img.at<cv::Vec3b>(y1, x1);
-  cv::Vec3f r;
-  for (int k = 0; k < 3; ++k) {
-    r[k] = (a[k] * (1 - fx) + b[k] * fx) * (1 - fy) + (c[k] * (1 - fx) + d[k] * fx) * fy;
-  }
-  return r;
-}
-
 }  // namespace
 
 void paint_own_teeth(cv::Mat& out, const cv::Mat& avatar_image,
@@ -323,17 +306,31 @@ void paint_own_teeth(cv::Mat& out, const cv::Mat& avatar_image,
     const float e = std::clamp(inside_units * px_per_unit / soft + 0.5f, 0.f, 1.f);
     return e * e * (3 - 2 * e);
   };
+  // Both mouths' lip lines tabulated over u (0..1, corner to corner): per pixel a lookup.
+  std::array<std::array<float, kLipSamples + 1>, 4> lips;  // top, bottom, top0, bottom0
+  for (int k = 0; k <= kLipSamples; ++k) {
+    const float u = static_cast<float>(k) / kLipSamples;
+    lips[0][k] = lip_at(t.upper_u, t.upper_v, u);
+    lips[1][k] = lip_at(t.lower_u, t.lower_v, u);
+    lips[2][k] = lip_at(a.upper_u, a.upper_v, u);
+    lips[3][k] = lip_at(a.lower_u, a.lower_v, u);
+  }
+  const float du = t.along.x / t.length, dv = t.across.x / t.length;  // per pixel along x
+  const int last_col = avatar_image.cols - 1, last_row = avatar_image.rows - 1;
   cv::Mat dst = out(box);
   for (int y = 0; y < box.height; ++y) {
     const uchar* mk = mask.ptr<uchar>(y);
     cv::Vec3b* px = dst.ptr<cv::Vec3b>(y);
+    const cv::Point2f q0 = cv::Point2f(static_cast<float>(box.x), static_cast<float>(y + box.y)) - t.origin;
+    const float u_row = q0.dot(t.along) / t.length, v_row = q0.dot(t.across) / t.length;
     for (int x = 0; x < box.width; ++x) {
       if (!mk[x]) continue;
-      const cv::Point2f q = cv::Point2f(static_cast<float>(x + box.x), static_cast<float>(y + box.y)) -
-                            t.origin;
-      const float u = q.dot(t.along) / t.length, v = q.dot(t.across) / t.length;
-      const float top = lip_at(t.upper_u, t.upper_v, u), bottom = lip_at(t.lower_u, t.lower_v, u);
-      const float top0 = lip_at(a.upper_u, a.upper_v, u), bottom0 = lip_at(a.lower_u, a.lower_v, u);
+      const float u = u_row + du * static_cast<float>(x), v = v_row + dv * static_cast<float>(x);
+      const float f = std::clamp(u, 0.f, 1.f) * kLipSamples;
+      const int i = std::min(static_cast<int>(f), kLipSamples - 1);
+      const float r = f - static_cast<float>(i);
+      const auto at = [&](int c) { return lips[c][i] + r * (lips[c][i + 1] - lips[c][i]); };
+      const float top = at(0), bottom = at(1), top0 = at(2), bottom0 = at(3);
       const float gap = bottom - top, gap0 = bottom0 - top0;
       if (!(gap0 > 0.f)) continue;  // the avatar shows no inside in this column
       float v0, cover = 1.f;
@@ -352,9 +349,21 @@ void paint_own_teeth(cv::Mat& out, const cv::Mat& avatar_image,
       }
       const float w = mk[x] * (1.f / 255) * cover;
       if (w <= 0.f) continue;
-      const cv::Point2f s = a.origin + a.along * (u * a.length) + a.across * (v0 * a.length);
-      const cv::Vec3f c = bilinear(avatar_image, s);
-      for (int k = 0; k < 3; ++k) px[x][k] = cv::saturate_cast<uchar>(px[x][k] * (1 - w) + c[k] * w);
+      // the avatar's pixel there, bilinear
+      const cv::Point2f sp = a.origin + a.along * (u * a.length) + a.across * (v0 * a.length);
+      const float sx = std::clamp(sp.x, 0.f, static_cast<float>(last_col));
+      const float sy = std::clamp(sp.y, 0.f, static_cast<float>(last_row));
+      const int x0 = std::min(static_cast<int>(sx), std::max(last_col - 1, 0));
+      const int y0 = std::min(static_cast<int>(sy), std::max(last_row - 1, 0));
+      const int x1 = std::min(x0 + 1, last_col), y1 = std::min(y0 + 1, last_row);
+      const float fx = sx - static_cast<float>(x0), fy = sy - static_cast<float>(y0);
+      const cv::Vec3b* r0 = avatar_image.ptr<cv::Vec3b>(y0);
+      const cv::Vec3b* r1 = avatar_image.ptr<cv::Vec3b>(y1);
+      for (int k = 0; k < 3; ++k) {
+        const float c = (r0[x0][k] * (1 - fx) + r0[x1][k] * fx) * (1 - fy) +
+                        (r1[x0][k] * (1 - fx) + r1[x1][k] * fx) * fy;
+        px[x][k] = cv::saturate_cast<uchar>(px[x][k] * (1 - w) + c * w);
+      }
     }
   }
 }
