@@ -73,9 +73,7 @@ TEST(BuiltinAvatars, HaveJoySurpriseAndAngerKeyframesInTheirOwnStyle) {
     const Landmarks& anger = *key("anger");
     // y grows downwards.
     EXPECT_LT(joy(kMouthRight, 1), n(kMouthRight, 1) - 0.05f * eyes) << name << ": joy lifts the corners";
-    if (name != "robot") {  // the robot's mouth moves only up and down
-      EXPECT_LT(joy(kMouthRight, 0), n(kMouthRight, 0)) << name << ": and widens the mouth";
-    }
+    EXPECT_LT(joy(kMouthRight, 0), n(kMouthRight, 0)) << name << ": and widens the mouth";
     EXPECT_LT(surprise(19, 1), n(19, 1) - 0.05f * eyes) << name << ": surprise raises the brows";
     EXPECT_GT(surprise(kInnerBottom, 1) - surprise(kInnerTop, 1),
               n(kInnerBottom, 1) - n(kInnerTop, 1) + 0.1f * eyes)
@@ -98,9 +96,6 @@ TEST(BuiltinAvatars, HaveJoySurpriseAndAngerKeyframesInTheirOwnStyle) {
               << "the robot's brow bends at " << i;
           EXPECT_NEAR(d(i, 0), d(17, 0), 1e-3f);
         }
-      }
-      for (int i = kMouth.first; i < kMouth.end(); ++i) {
-        EXPECT_NEAR(joy(i, 0), n(i, 0), 1e-3f) << "the robot's mouth moves sideways at " << i;
       }
     }
   }
