@@ -59,9 +59,8 @@ struct Style {
 // wide, y down): each is a list of moves of named points, "out" away from the face's
 // midline (mirrored on the two sides), "up" against y. A style scales them (the cartoon
 // exaggerates, the porcelain mask is restrained) and the robot moves like a machine: its
-// brows as rigid bars. Its mouth moves as the others' do: with a mouth that moved only up
-// and down, a user's joy (lips widening) was paired with the robot's lifted corners, and
-// that pair took over part of what talking does (docs/rendering.md, "Quality").
+// brows as rigid bars. Its mouth moves as the others' do, sideways included, so that a
+// user's joy (lips widening) pairs with a widening mouth (docs/rendering.md, "Quality").
 struct Move {
   std::initializer_list<int> points;
   float out, up;
