@@ -214,32 +214,13 @@ void report(benchmark::State& state, const eval::Scores& s, const std::string& p
   if (prefix.empty()) state.counters["darkness"] = s.darkness;
 }
 
-// The carphone driver never smiles or looks surprised on cue, so its profile is made in two
-// parts: its neutral face, captured from the clip as `guisectl calibrate` would, and the
-// expressions the guided capture records of a rendered user (the cartoon driven through
-// its own neutral, joy and surprise, as tests/pipeline/expressions_slow_test.cpp does),
-// moved onto that neutral (eval::transplant_expressions()).
+// The carphone driver never smiles or looks surprised on cue: eval::stand_in_profile()
+// (its neutral, the cartoon's recorded joy and surprise moved onto it).
 const Result<UserProfile>& user_profile() {
-  static const Result<UserProfile> profile = []() -> Result<UserProfile> {
+  static const Result<UserProfile> profile = [] {
     Settings st;
     st.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
-    auto neutral = eval::capture_profile(data_path("carphone.mp4"), st, {});
-    if (!neutral) return neutral.error();
-    auto cartoon = avatar::make_builtin_avatar("cartoon", 512);
-    if (!cartoon) return cartoon.error();
-    const auto dir = std::filesystem::temp_directory_path() /
-                     ("guise-quality-bench-profile." + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-    const auto clip = dir / "driver.y4m";
-    constexpr double kAct = 3.6;  // a capture step: 1.5 s of prompt, a 2 s hold
-    auto acts = eval::perform(*cartoon, {{"neutral", kAct}, {"joy", kAct}, {"surprise", kAct}},
-                              {480, 360}, clip);
-    Result<UserProfile> donor = acts ? eval::capture_profile(clip, st, {"joy", "surprise"})
-                                     : Result<UserProfile>(acts.error());
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-    if (!donor) return donor.error();
-    return eval::transplant_expressions(*neutral, *donor);
+    return eval::stand_in_profile(data_path("carphone.mp4"), st);
   }();
   return profile;
 }

@@ -1,6 +1,8 @@
 #include "eval/performance.hpp"
 
 #include <algorithm>
+#include <string>
+#include <unistd.h>
 
 #include <fmt/format.h>
 
@@ -112,6 +114,27 @@ pipeline::UserProfile transplant_expressions(const pipeline::UserProfile& user,
     out.expressions.push_back({e.name, user.neutral + scale * (e.shape - donor.neutral), e.captured});
   }
   return out;
+}
+
+Result<pipeline::UserProfile> stand_in_profile(const std::filesystem::path& clip,
+                                               const pipeline::Settings& settings) {
+  auto neutral = capture_profile(clip, settings, {});
+  if (!neutral) return neutral.error();
+  auto cartoon = avatar::make_builtin_avatar("cartoon", 512);
+  if (!cartoon) return cartoon.error();
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("guise-stand-in-profile." + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  constexpr double kAct = 3.6;  // a capture step: 1.5 s of prompt, a 2 s hold
+  auto acts = perform(*cartoon, {{"neutral", kAct}, {"joy", kAct}, {"surprise", kAct}},
+                      {480, 360}, dir / "driver.y4m");
+  Result<pipeline::UserProfile> donor =
+      acts ? capture_profile(dir / "driver.y4m", settings, {"joy", "surprise"})
+           : Result<pipeline::UserProfile>(acts.error());
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
+  if (!donor) return donor.error();
+  return transplant_expressions(*neutral, *donor);
 }
 
 }  // namespace guise::eval

@@ -53,4 +53,13 @@ Result<pipeline::UserProfile> capture_profile(const std::filesystem::path& clip,
 pipeline::UserProfile transplant_expressions(const pipeline::UserProfile& user,
                                              const pipeline::UserProfile& donor);
 
+/// \brief A user profile for \p clip, whose person never smiles or looks surprised on
+/// cue, made in two parts: the neutral face captured from \p clip as `guisectl calibrate`
+/// captures it, and the joy and surprise the guided capture records of the cartoon
+/// performing its own keyframes (perform(), into a temporary folder removed after), moved
+/// onto that neutral (transplant_expressions()). The quality benchmark's and its test's
+/// profile; \p settings are the replays' (the output size matters to the tracker's input).
+Result<pipeline::UserProfile> stand_in_profile(const std::filesystem::path& clip,
+                                               const pipeline::Settings& settings);
+
 }  // namespace guise::eval

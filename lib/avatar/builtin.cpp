@@ -289,16 +289,24 @@ Result<Avatar> make_builtin_avatar(std::string_view name, int size) {
   // Mouth: lips, then the dark interior between the inner lips.
   fill(a.image, poly(p, landmark::kOuterLips), st.lips);
   fill(a.image, poly(p, landmark::kInnerLips), st.mouth);
-  if (st.robot) {  // grille on the lips, not across the opening (it would hang in it)
+  if (st.robot) {
+    // A grille on the lips, clipped to them: not across the opening (it would hang in it),
+    // and not beyond the lip line (bars drawn from the upper lip's top to the lower lip's
+    // bottom stood out above and below the curved lips near the corners, and blurred the
+    // lip line the landmarkers read: docs/rendering.md, "Quality").
+    cv::Mat ring(a.image.size(), CV_8UC1, cv::Scalar(0));
+    fill(ring, poly(p, landmark::kOuterLips), cv::Scalar(255));
+    fill(ring, poly(p, landmark::kInnerLips), cv::Scalar(0));
+    cv::Mat grille = a.image.clone();
     for (int k = 1; k < 8; ++k) {
       using namespace landmark;
       const float x = p(kMouthRight, 0) + (p(kMouthLeft, 0) - p(kMouthRight, 0)) * k / 8.f;
       const auto at = [&](float y) { return cv::Point(cvRound(x * 16), cvRound(y * 16)); };
       const int w = std::max(1, size / 200);
-      cv::line(a.image, at(p(kUpperLipTop, 1)), at(p(kInnerTop, 1)), st.skin_edge, w, cv::LINE_AA, sh);
-      cv::line(a.image, at(p(kInnerBottom, 1)), at(p(kLowerLipBottom, 1)), st.skin_edge, w,
+      cv::line(grille, at(p(kUpperLipTop, 1)), at(p(kLowerLipBottom, 1)), st.skin_edge, w,
                cv::LINE_AA, sh);
     }
+    grille.copyTo(a.image, ring);
   }
   return a;
 }

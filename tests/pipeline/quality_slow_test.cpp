@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "avatar/import.hpp"
+#include "eval/performance.hpp"
 #include "support/data.hpp"
 
 namespace guise::eval {
@@ -137,11 +138,11 @@ TEST(Quality, TheDriverIsFoundAndCorrelatesWithItself) {
   EXPECT_GT(s.darkness, 0.5);
 }
 
-Scores quality_of(const avatar::Avatar& av) {
+Scores quality_of(const avatar::Avatar& av, const pipeline::UserProfile* user = nullptr) {
   Clip& c = clip();
   Settings s;
   s.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
-  auto r = replay(test::data_path("carphone.mp4"), s, &av);
+  auto r = replay(test::data_path("carphone.mp4"), s, &av, user);
   EXPECT_TRUE(r.ok()) << r.error().message;
   if (!r) return {};
   const Scores q = compare(c.features, measure_all(*c.landmarker, r->output));
@@ -185,16 +186,13 @@ void expect_photo_follows_the_driver(Result<avatar::Avatar> av) {
 TEST(Quality, AstronautFollowsTheDriver) { expect_photo_follows_the_driver(astronaut()); }
 TEST(Quality, AstronautCropFollowsTheDriver) { expect_photo_follows_the_driver(astronaut_crop()); }
 
-// Every target of the issue on the built-ins (the robot's mouth not: 0.87, the grille on
-// its lips blurs the lip line for the landmarker; docs/rendering.md).
-void expect_builtin_follows_the_driver(const std::string& name, bool mouth = true) {
+// Every target of the issue on the built-ins.
+void expect_builtin_follows_the_driver(const std::string& name) {
   auto av = avatar::make_builtin_avatar(name);
   ASSERT_TRUE(av.ok());
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
-  if (mouth) {
-    EXPECT_GE(q.mouth, kMinMouth);
-  }
+  EXPECT_GE(q.mouth, kMinMouth);
   EXPECT_GE(q.eyes, kMinEyes);
   EXPECT_GE(q.roll, kMinRoll);
   EXPECT_GE(q.yaw, kMinYaw);
@@ -204,7 +202,26 @@ void expect_builtin_follows_the_driver(const std::string& name, bool mouth = tru
 
 TEST(Quality, MaskFollowsTheDriver) { expect_builtin_follows_the_driver("mask"); }
 TEST(Quality, CartoonFollowsTheDriver) { expect_builtin_follows_the_driver("cartoon"); }
-TEST(Quality, RobotFollowsTheDriver) { expect_builtin_follows_the_driver("robot", false); }
+TEST(Quality, RobotFollowsTheDriver) { expect_builtin_follows_the_driver("robot"); }
+
+// With a user profile whose joy and surprise join each built-in's own keyframes in the
+// transfer, talking (none of those expressions) still drives the mouth (docs/profile.md).
+// The clip's person never smiles on cue: the profile is eval::stand_in_profile(), the
+// quality benchmark's (Quality/<built-in>/guise+profile).
+TEST(Quality, TalkingStillDrivesTheMouthWithAProfile) {
+  Settings s;
+  s.output = {kOutputWidth, kOutputHeight, 30, PixelFormat::kI420};
+  auto profile = stand_in_profile(test::data_path("carphone.mp4"), s);
+  ASSERT_TRUE(profile.ok()) << profile.error().message;
+  ASSERT_EQ(profile->expressions.size(), 2u);
+  for (const std::string& name : avatar::builtin_avatar_names()) {
+    auto av = avatar::make_builtin_avatar(name);
+    ASSERT_TRUE(av.ok());
+    const Scores q = quality_of(*av, &*profile);
+    EXPECT_GE(q.found_fraction(), kMinFound) << name;
+    EXPECT_GE(q.mouth, kMinMouth) << name << ": talking must still drive the mouth";
+  }
+}
 
 // The benchmark tells a puppet without a mouth interior from one with: the naive 2D
 // puppet's mouth gets brighter as it opens (stretched lips).
