@@ -42,6 +42,11 @@ constexpr float kChestDepth = 2.0f;
 constexpr float kBeyondHead = 1.4f;
 constexpr float kBeyondDrawnHead = 1.15f;  // a head without a neck has no hair beyond it
 constexpr float kBesideBody = 2.3f;  // W from the chin, beyond the widest shoulders
+// Below the chin, the image's side edges are background too over this fraction of its
+// width, but not within kLowSideMargin W of the body's region (kNeck): what stands beside
+// the person there (skimage's astronaut: the flag at her right) is not taken for the person.
+constexpr float kLowSideEdge = 0.08f;
+constexpr float kLowSideMargin = 0.2f;
 // Colour samples per model at most (k-means time).
 constexpr int kMaxSamples = 20000;
 // The fine cut: redone when the photo is this much larger than the work copy, in a band
@@ -236,6 +241,20 @@ Seeds seed(cv::Size size, const Landmarks& l, bool body) {
     fill(sides, frame_poly(up, {{-40.f, 0.f}, {40.f, 0.f}, {40.f, -80.f}, {-40.f, -80.f}}), 0);
     fill(sides, head, 0);
     s.train_bg |= sides;
+    // Below the chin, wider side edges, outside the body's region: what stands beside
+    // the person there (a flag, a plant) is background unless the shoulders reach it.
+    const int low_edge = std::max(2, static_cast<int>(size.width * kLowSideEdge));
+    cv::Mat low(size, CV_8UC1, cv::Scalar(0));
+    low.colRange(0, low_edge).setTo(255);
+    low.colRange(size.width - low_edge, size.width).setTo(255);
+    fill(low, frame_poly(up, {{-40.f, 80.f}, {40.f, 80.f}, {40.f, 0.f}, {-40.f, 0.f}}), 0);
+    cv::Mat body_region(size, CV_8UC1, cv::Scalar(0));
+    fill(body_region, neck, 255);
+    const int margin = 2 * cvRound(kLowSideMargin * f.w) + 1;
+    cv::dilate(body_region, body_region,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(margin, margin)));
+    low &= ~body_region;
+    s.train_bg |= low;
   }
   s.train_bg &= ~s.train_fg;
   return s;
