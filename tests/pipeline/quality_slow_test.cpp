@@ -94,7 +94,7 @@ Result<avatar::Avatar> astronaut_crop() {
 // Targets for a colour photo with readable eyes (docs/rendering.md, "Quality").
 constexpr double kPhotoMinMouth = 0.90;
 constexpr double kPhotoMinEyes = 0.75;
-constexpr double kPhotoEyesFloor = 0.68;  // measured 0.709 (astronaut), 0.711 (its crop)
+constexpr double kPhotoEyesFloor = 0.68;  // measured 0.734 (astronaut), 0.702 (its crop)
 constexpr double kPhotoMinGaze = 0.5;
 constexpr double kPhotoMinDarkness = 0.5;
 
@@ -167,7 +167,7 @@ TEST(Quality, TakeoFollowsTheDriver) {
 }
 
 // Every target for a colour photo but the eyes: the shape's lids follow the driver, but
-// the independent landmarker reads the rendered lids at r = 0.71 (0.6 before the photo lid
+// the independent landmarker reads the rendered lids at r = 0.70-0.73 (0.6 before the photo lid
 // gain; docs/rendering.md, "Eyes on photos"). Held to that, below the 0.75 target.
 void expect_photo_follows_the_driver(Result<avatar::Avatar> av) {
   ASSERT_TRUE(av.ok()) << av.error().message;
