@@ -161,6 +161,14 @@ struct Seeds {
   cv::Mat train_bg;  // where the background's is (confident background)
 };
 
+// The image's left and right edge columns, \p edge wide, set (255).
+cv::Mat side_edges(cv::Size size, int edge) {
+  cv::Mat m(size, CV_8UC1, cv::Scalar(0));
+  m.colRange(0, edge).setTo(255);
+  m.colRange(size.width - edge, size.width).setTo(255);
+  return m;
+}
+
 // GrabCut's labels and the colour models' training regions, from the face (work-copy
 // coordinates). \p body: the face goes on into a neck and shoulders.
 Seeds seed(cv::Size size, const Landmarks& l, bool body) {
@@ -234,19 +242,13 @@ Seeds seed(cv::Size size, const Landmarks& l, bool body) {
   s.train_bg |= beyond;
   if (body) {
     // The side edges above the chin, outside the head: a tight crop's only background.
-    const int edge = std::max(2, size.width / 50);
-    cv::Mat sides(size, CV_8UC1, cv::Scalar(0));
-    sides.colRange(0, edge).setTo(255);
-    sides.colRange(size.width - edge, size.width).setTo(255);
+    cv::Mat sides = side_edges(size, std::max(2, size.width / 50));
     fill(sides, frame_poly(up, {{-40.f, 0.f}, {40.f, 0.f}, {40.f, -80.f}, {-40.f, -80.f}}), 0);
     fill(sides, head, 0);
     s.train_bg |= sides;
     // Below the chin, wider side edges, outside the body's region: what stands beside
     // the person there (a flag, a plant) is background unless the shoulders reach it.
-    const int low_edge = std::max(2, static_cast<int>(size.width * kLowSideEdge));
-    cv::Mat low(size, CV_8UC1, cv::Scalar(0));
-    low.colRange(0, low_edge).setTo(255);
-    low.colRange(size.width - low_edge, size.width).setTo(255);
+    cv::Mat low = side_edges(size, std::max(2, static_cast<int>(size.width * kLowSideEdge)));
     fill(low, frame_poly(up, {{-40.f, 80.f}, {40.f, 80.f}, {40.f, 0.f}, {-40.f, 0.f}}), 0);
     cv::Mat body_region(size, CV_8UC1, cv::Scalar(0));
     fill(body_region, neck, 255);
