@@ -17,6 +17,7 @@
 #include "config/config.hpp"
 #include "config/value.hpp"
 #include "core/log.hpp"
+#include "core/opencv_threads.hpp"
 #include "ipc/activation.hpp"
 #include "ipc/server.hpp"
 #include "runtime/control.hpp"
@@ -74,6 +75,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 64;
   }
+  guise::use_opencv_threads_from_environment();
   // Logging is on before anything is checked, so that every refusal below is printed; the
   // level asked for applies once it is known to be a level.
   guise::setup_logging("info");

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "core/opencv_threads.hpp"
 #include "io/open.hpp"
 #include "support/data.hpp"
 
@@ -23,6 +24,15 @@ namespace {
 using namespace std::chrono_literals;
 
 constexpr auto kDeadline = 60s;  // a loaded machine under a sanitizer; met in well under 1 s
+
+// OpenCV's workers as guised sets them (daemon/main.cpp): the ThreadSanitizer run asks for
+// none (OPENCV_FOR_THREADS_NUM=1, tests/sanitize/run.sh).
+class OpenCvThreadsAsGuised final : public ::testing::Environment {
+ public:
+  void SetUp() override { use_opencv_threads_from_environment(); }
+};
+[[maybe_unused]] const auto* const kOpenCvThreads =
+    ::testing::AddGlobalTestEnvironment(new OpenCvThreadsAsGuised);
 
 /// The sample clip, one frame at a time when the test lets one through; otherwise a read
 /// times out, as a quiet camera's does.

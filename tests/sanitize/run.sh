@@ -70,6 +70,12 @@ export ASAN_OPTIONS="$common:detect_leaks=1:strict_string_checks=1:detect_stack_
 export LSAN_OPTIONS="exitcode=0:suppressions=$supp/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="$common:print_stacktrace=1"
 export TSAN_OPTIONS="$common:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
+# OpenCV's TBB workers hand their buffers back through atomics inside TBB and OpenCV, which
+# are not instrumented: ThreadSanitizer cannot see that hand-over and calls the buffer's
+# later free a race, wherever it happens. Under TSan, OpenCV runs without workers (guised,
+# guisectl-offline and the engine's tests honour OpenCV's OPENCV_FOR_THREADS_NUM,
+# lib/core/opencv_threads.hpp); guise's own threads are all still there.
+if [ "$mode" = tsan ]; then export OPENCV_FOR_THREADS_NUM=1; fi
 # Checks that bound wall time (the avatar switch <= 100 ms) do not hold under a sanitizer's
 # slowdown; they say so and are left to the plain build.
 export GUISE_SANITIZED=$mode

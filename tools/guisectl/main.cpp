@@ -10,6 +10,9 @@
 
 #include "command.hpp"
 #include "core/log.hpp"
+#ifndef GUISE_CONTROL_CLIENT
+#include "core/opencv_threads.hpp"
+#endif
 
 namespace guise::cli {
 
@@ -32,6 +35,8 @@ int main(int argc, char** argv) {
 #ifdef GUISE_CONTROL_CLIENT
   // replay, track, annotate: their own program (offline.hpp), with the same arguments.
   if (const int rc = guise::cli::run_offline_if_asked(argc, argv); rc >= 0) return rc;
+#else
+  guise::use_opencv_threads_from_environment();
 #endif
   CLI::App app{"guisectl - control the guise virtual camera and run its offline tools"};
   app.require_subcommand(1);
