@@ -26,6 +26,11 @@ constexpr double kBackdropBlur = 0.06;
 // backdrop recedes (a hazy, dimmer version of the photo's own background).
 constexpr double kBackdropLevel = 0.75;
 constexpr double kBackdropContrast = 0.5;
+// And it darkens with distance from the photo, by up to kVignette, reaching 63 % of that at
+// kVignetteReach of the output's shorter side: the light falls on the person. It also keeps
+// the backdrop from running flat along a photo edge, where the mirror makes it symmetric.
+constexpr double kVignette = 0.3;
+constexpr double kVignetteReach = 0.25;
 // The person is filled in from the background around it with a blur of this sigma, as a
 // fraction of the image's longer side.
 constexpr double kFillBlur = 0.06;
@@ -244,6 +249,16 @@ cv::Mat backdrop(const cv::Mat& image, const cv::Mat& matte, const cv::Matx23d& 
   const cv::Scalar mean = cv::mean(small_out);
   small_out.convertTo(small_out, CV_32FC3, kBackdropContrast * kBackdropLevel);
   small_out += mean * ((1 - kBackdropContrast) * kBackdropLevel);
+  const cv::Rect2d pr = photo_rect(image.size(), scaled(m, q, 0));
+  const double reach = kVignetteReach * std::min(output.width, output.height) / q;
+  for (int y = 0; y < small.height; ++y) {
+    auto* row = small_out.ptr<cv::Vec3f>(y);
+    const double dy = std::max({pr.y - y, 0.0, y - (pr.y + pr.height)});
+    for (int x = 0; x < small.width; ++x) {
+      const double dx = std::max({pr.x - x, 0.0, x - (pr.x + pr.width)});
+      row[x] *= static_cast<float>(1 - kVignette * (1 - std::exp(-std::hypot(dx, dy) / reach)));
+    }
+  }
   cv::Mat out;
   cv::resize(small_out, out, output, 0, 0, cv::INTER_LINEAR);
   out.convertTo(out, CV_8UC3);

@@ -36,7 +36,8 @@ Background avatar_background(const avatar::Avatar& avatar);
 /// \p image (BGR 8 bit) is mapped into an \p output frame by \p to_output (2x3 CV_64F,
 /// scale and translation: framing_transform()). Edge pixels are never stretched: where
 /// the image does not cover the frame lies a backdrop, the image's own background (the
-/// person filled in from around it) mirrored outwards, blurred and darkened, and the
+/// person filled in from around it) mirrored outwards, blurred and darkened (the more the
+/// farther from the image), and the
 /// image's edge is feathered into it. \p matte (CV_8UC1 of \p image's size, 255 the
 /// person; may be empty) separates the person from the photo's background for the blur,
 /// colour and image modes; without one, the head (hull of the face outline and the mesh's

@@ -26,10 +26,6 @@ using pipeline::Settings;
 namespace fs = std::filesystem;
 
 constexpr double kMaxSmear = 0.005;       // of the pixels of any output frame
-// Not met: the astronaut's tight crop in letterbox framing at 640x480 scores 0.51 %, in
-// the backdrop under it (the mirrored collar, blurred, runs on down the frame) and along
-// the hair's edge (docs/rendering.md). Held to what it measures, so it cannot get worse.
-constexpr double kMaxSmearCropLetterbox = 0.0055;
 constexpr double kStretchedSmear = 0.02;  // what stretching a photo's edge pixels scores
 constexpr int kGreyChromaLo = 124, kGreyChromaHi = 132;  // YUYV U and V of a grey photo
 constexpr double kMaxPhotoPrivacyNcc = 0.5;
@@ -123,10 +119,7 @@ TEST_P(PhotoFraming, NoOutputFrameIsSmeared) {
                 s.output.width, s.output.height,
                 s.framing == render::Framing::kPortrait ? "portrait" : "letterbox", 100 * worst,
                 worst_frame);
-    const bool crop_letterbox = GetParam().framing == render::Framing::kLetterbox &&
-                                av.name == "astronaut-crop";
-    EXPECT_LE(worst, crop_letterbox ? kMaxSmearCropLetterbox : kMaxSmear)
-        << av.name << " frame " << worst_frame;
+    EXPECT_LE(worst, kMaxSmear) << av.name << " frame " << worst_frame;
     // GUISE_SMEAR_DUMP=DIR keeps the worst frame of each case, to look at.
     if (const char* dir = std::getenv("GUISE_SMEAR_DUMP"); dir && *dir) {
       cv::imwrite(fmt::format("{}/{}-{}x{}-{}.png", dir, av.name, s.output.width, s.output.height,

@@ -129,6 +129,31 @@ TEST(Background, AlphaIsTheForegroundWhenTheAvatarHasOne) {
   EXPECT_GT(cv::norm(cv::mean(out(face)) - cv::Scalar(255, 0, 0, 0)), 50.0);
 }
 
+// A flat grey photo with nothing of a person in it, letterboxed into a frame twice as wide:
+// its backdrop is the same grey dimmed, and darker the farther from the photo, never
+// lighter. No mesh is needed: the all-background matte stands for the person.
+TEST(Background, TheBackdropDarkensAwayFromThePhoto) {
+  constexpr int kGrey = 128;
+  constexpr int kMinDarkening = 10;  // levels from the photo's edge to the frame's (about 25)
+  const cv::Mat image(100, 100, CV_8UC3, cv::Scalar(kGrey, kGrey, kGrey));
+  const cv::Mat nobody(image.size(), CV_8UC1, cv::Scalar(0));
+  const cv::Mat to_output = (cv::Mat_<double>(2, 3) << 2, 0, 100, 0, 2, 0);
+  const cv::Mat out = compose_framed(image, nobody, to_output, {400, 200}, Mesh{},
+                                     parse_background("blur").value());
+  ASSERT_EQ(out.size(), cv::Size(400, 200));
+  const int row = 100;
+  const int at_edge = out.at<cv::Vec3b>(row, 100)[1], at_frame = out.at<cv::Vec3b>(row, 0)[1];
+  EXPECT_LT(at_edge, kGrey) << "the backdrop is dimmed";
+  EXPECT_LE(at_frame, at_edge - kMinDarkening);
+  for (int x = 1; x <= 100; ++x) {
+    EXPECT_GE(out.at<cv::Vec3b>(row, x)[1], out.at<cv::Vec3b>(row, x - 1)[1])
+        << "lighter towards the photo, x " << x;
+  }
+  // The same on the right, and the photo's own middle is the backdrop at its brightest.
+  EXPECT_LE(out.at<cv::Vec3b>(row, 399)[1], at_edge - kMinDarkening);
+  EXPECT_GE(out.at<cv::Vec3b>(row, 200)[1], at_edge);
+}
+
 TEST(Background, ChangesLiveAndKeepRestoresTheSameFrame) {
   const auto a = avatar::make_builtin_avatar("mask", 512).value();
   auto r = renderer();
