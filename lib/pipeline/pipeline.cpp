@@ -70,16 +70,18 @@ Lids lids_of(const avatar::Landmarks& p, int e) {
   return l;
 }
 
-// Scales the lids' opening of \p target about the avatar's own (\p neutral), per corner
-// distance, by \p gain: both lids move, half each, and never cross.
-void amplify_lids(avatar::Landmarks& target, const avatar::Landmarks& neutral, float gain) {
+// Sets the lids' opening of \p target, per corner distance, to the avatar's own (\p neutral)
+// times 1 + gain (rel - 1), \p rel being the user's opening relative to their neutral one as
+// the camera shows it: both lids move, half each, and never cross.
+void set_lids(avatar::Landmarks& target, const avatar::Landmarks& neutral,
+              const std::array<float, 2>& rel, float gain) {
   for (int e = 0; e < 2; ++e) {
     const Lids t = lids_of(target, e), n = lids_of(neutral, e);
-    if (!(t.corner > 1e-3f) || !(n.corner > 1e-3f)) continue;
+    if (!(t.corner > 1e-3f) || !(n.corner > 1e-3f) || !std::isfinite(rel[e])) continue;
     const int b = landmark::eye(e).first;
+    const float k_open = std::max(0.f, 1.f + gain * (rel[e] - 1.f));
     for (int k = 0; k < 2; ++k) {
-      const float rest = n.opening[k] / n.corner, now = t.opening[k] / t.corner;
-      const float want = std::max(0.f, rest + gain * (now - rest)) * t.corner;
+      const float want = n.opening[k] / n.corner * k_open * t.corner;
       const float half = 0.5f * (want - t.opening[k]);
       if (!std::isfinite(half)) continue;
       target(b + 1 + k, 0) -= half * t.down.x, target(b + 1 + k, 1) -= half * t.down.y;
@@ -344,11 +346,6 @@ Result<RenderedFrame> Pipeline::acquire_frame(TimestampNs timestamp) {
 void Pipeline::drive_from_face(const track::FaceState& face) {
   // Shape transfer (eq. 12 + head pose) gives avatar-image pixels; frame them.
   input_.target = renderer_->to_output(transfer_.apply(face));
-  // A photo's eye, warped, shows less of the lids' motion than its points make: the iris
-  // and the lashes stay where they were drawn (docs/rendering.md, "Eyes on photos").
-  if (renderer_->photo() && settings_.photo_lid_gain != 1.f) {
-    amplify_lids(input_.target, renderer_->neutral_target(), settings_.photo_lid_gain);
-  }
   for (int e = 0; e < 2; ++e) {
     const auto& eye = face.eyes[e];
     // The tracker's smoothed relative pupil: pupil_px is unsmoothed and belongs to the
@@ -363,6 +360,15 @@ void Pipeline::drive_from_face(const track::FaceState& face) {
     }
     input_.eye_openness[e] =
         std::clamp(eye.openness / std::max(neutral_openness_[e], 1e-3f), 0.f, kMaxRelativeOpenness);
+  }
+  // On a photo the lids follow the eye openness the camera shows, not the transfer's lids
+  // (these, taken through the pose-normalised 3D shape, close as the head turns), and
+  // move further than the user's: a photo's eye, warped, shows less of the lids' motion
+  // than its points make, as the iris and the lashes stay where they were drawn
+  // (docs/rendering.md, "Eyes on photos").
+  if (renderer_->photo()) {
+    set_lids(input_.target, renderer_->neutral_target(), input_.eye_openness,
+             settings_.photo_lid_gain);
   }
   input_.mouth_openness = render::mouth_openness_of(face.points);
 }

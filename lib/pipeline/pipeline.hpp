@@ -58,9 +58,10 @@ struct Settings {
   /// Frames over which the avatar eases from the old face's pose to the new one's after
   /// a switch (no jump).
   int switch_ease_frames = 10;
-  /// On a photo avatar, the lids' opening about the avatar's own is scaled by this (1: as
-  /// the transfer gives it). 2: an independent landmarker then reads the photo's lids
-  /// moving as much as the driver's (docs/rendering.md, "Eyes on photos").
+  /// On a photo avatar the lids follow the user's eye openness relative to their neutral,
+  /// as the camera shows it, with its change scaled by this: the avatar's own opening per
+  /// corner distance times 1 + gain (relative - 1). 2: an independent landmarker then reads
+  /// the photo's lids moving as much as the driver's (docs/rendering.md, "Eyes on photos").
   float photo_lid_gain = 2.f;
 };
 

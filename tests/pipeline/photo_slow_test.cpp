@@ -200,8 +200,10 @@ double lid_opening(const avatar::Landmarks& p) {
 }
 
 // The shown lids' openings minus the avatar's own (\p rest), one per clip frame, at a lid
-// gain.
-std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double* rest_out = nullptr) {
+// gain; \p relative_out, if given, takes the user's relative eye openness of each frame
+// (0 where no face was followed).
+std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double* rest_out = nullptr,
+                               std::vector<double>* relative_out = nullptr) {
   Settings s;
   s.output = {320, 240, 30, PixelFormat::kI420};
   s.photo_lid_gain = gain;
@@ -218,13 +220,15 @@ std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double*
   if (!src) return motion;
   while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
     EXPECT_TRUE((*p)->process(*cam).ok());
-    motion.push_back((*p)->face().ok ? lid_opening((*p)->shown().target) - rest : 0.0);
+    const bool ok = (*p)->face().ok;
+    motion.push_back(ok ? lid_opening((*p)->shown().target) - rest : 0.0);
+    if (relative_out) relative_out->push_back(ok ? (*p)->shown().eye_openness[0] : 0.0);
   }
   return motion;
 }
 
-// A photo's lids move twice as far from their rest as the transfer makes them, and never
-// cross; a drawing's move as the transfer makes them.
+// A photo's lids move twice as far from their rest as at gain 1, and never cross; a
+// drawing's move as the transfer makes them.
 TEST(Photo, LidGainScalesAPhotosLidsOnly) {
   const Photos& ph = photos();
   ASSERT_EQ(ph.avatars.size(), 3u);
@@ -244,6 +248,32 @@ TEST(Photo, LidGainScalesAPhotosLidsOnly) {
   auto mask = avatar::make_builtin_avatar("mask");
   ASSERT_TRUE(mask.ok());
   EXPECT_EQ(lid_motion(*mask, 1.f), lid_motion(*mask, 2.f)) << "a drawing's lids are not scaled";
+}
+
+// On a photo the lids open as the camera shows the user's eye open, relative to the
+// user's neutral, not as the transfer's pose-normalised lids (which close as the head
+// turns): at gain 1 the shown opening over the avatar's own is the user's relative
+// openness, frame by frame, and at gain 2 its change is doubled.
+TEST(Photo, ALidsOpeningFollowsTheCamerasEye) {
+  const Photos& ph = photos();
+  ASSERT_EQ(ph.avatars.size(), 3u);
+  for (const float gain : {1.f, 2.f}) {
+    double rest = 0;
+    std::vector<double> relative;
+    const auto motion = lid_motion(ph.avatars[1], gain, &rest, &relative);
+    ASSERT_EQ(motion.size(), relative.size());
+    ASSERT_GT(rest, 0.05) << "the astronaut's eye is open at rest";
+    int followed = 0, moved = 0;
+    for (std::size_t i = 0; i < motion.size(); ++i) {
+      if (relative[i] == 0.0) continue;  // no face
+      ++followed;
+      if (std::abs(relative[i] - 1.0) > 0.1) ++moved;
+      const double want = rest * std::max(0.0, 1.0 + gain * (relative[i] - 1.0));
+      EXPECT_NEAR(rest + motion[i], want, 2e-3) << "gain " << gain << ", frame " << i;
+    }
+    EXPECT_GE(followed, kClipFrames * 9 / 10);
+    EXPECT_GE(moved, kClipFrames / 10) << "the driver's lids barely moved";
+  }
 }
 
 }  // namespace

@@ -94,7 +94,6 @@ Result<avatar::Avatar> astronaut_crop() {
 // Targets for a colour photo with readable eyes (docs/rendering.md, "Quality").
 constexpr double kPhotoMinMouth = 0.90;
 constexpr double kPhotoMinEyes = 0.75;
-constexpr double kPhotoEyesFloor = 0.68;  // measured 0.734 (astronaut), 0.702 (its crop)
 constexpr double kPhotoMinGaze = 0.5;
 constexpr double kPhotoMinDarkness = 0.5;
 
@@ -166,17 +165,13 @@ TEST(Quality, TakeoFollowsTheDriver) {
   EXPECT_GE(q.darkness, kMinDarkness) << "the open mouth must be dark inside";
 }
 
-// Every target for a colour photo but the eyes: the shape's lids follow the driver, but
-// the independent landmarker reads the rendered lids at r = 0.70-0.73 (0.6 before the photo lid
-// gain; docs/rendering.md, "Eyes on photos"). Held to that, below the 0.75 target.
+// Every target of the issue for a colour photo.
 void expect_photo_follows_the_driver(Result<avatar::Avatar> av) {
   ASSERT_TRUE(av.ok()) << av.error().message;
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
   EXPECT_GE(q.mouth, kPhotoMinMouth);
-  // Not met (docs/rendering.md): eyes >= kPhotoMinEyes; held to what it measures.
-  (void)kPhotoMinEyes;
-  EXPECT_GE(q.eyes, kPhotoEyesFloor) << "the lids must move as the driver's";
+  EXPECT_GE(q.eyes, kPhotoMinEyes) << "the lids must move as the driver's";
   EXPECT_GE(q.roll, kMinRoll);
   EXPECT_GE(q.yaw, kMinYaw);
   EXPECT_GE(q.gaze, kPhotoMinGaze) << "the pupils must follow the driver's";
