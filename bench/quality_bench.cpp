@@ -14,7 +14,8 @@
 //   Quality/driver                  the driver against itself (darkness: how dark a real
 //                                   open mouth measures against its opening)
 //   SelfReenactment/<guise|naive>   psnr_db ssim over the driver's face box: the avatar is
-//                                   the clip's first frame, framing keep, 176x144;
+//                                   the clip's first frame imported as a photo,
+//                                   framing and background keep, 176x144;
 //                                   psnr_db_after_first ssim_after_first without frame 0
 //                                   (the avatar itself)
 //
@@ -284,9 +285,13 @@ void BM_Driver(benchmark::State& state) {
 void BM_SelfReenactment(benchmark::State& state, bool naive) {
   Shared& sh = shared();
   if (!sh.error.empty()) return state.SkipWithError(sh.error.c_str());
-  auto av = avatar::annotate_image(sh.driver.front(), {}, *sh.aligner, "carphone-frame-0");
+  // As a user's import makes it: annotated, with its foreground matte.
+  auto av = avatar::import_photo(sh.driver.front(), "carphone-frame-0.png", {}, *sh.aligner);
   if (!av) return state.SkipWithError(av.error().message.c_str());
   const cv::Size size = sh.driver.front().size();
+  if (const char* dir = std::getenv("GUISE_QUALITY_CSV"); dir && *dir && !naive && !av->matte.empty()) {
+    cv::imwrite(std::string(dir) + "/self_matte.png", av->matte);
+  }
   for (auto _ : state) {
     std::vector<cv::Mat> output;
     if (naive) {
@@ -297,6 +302,10 @@ void BM_SelfReenactment(benchmark::State& state, bool naive) {
       Settings st;
       st.output = {size.width, size.height, 30, PixelFormat::kI420};
       st.framing = render::Framing::kKeep;
+      // The photo as it is, its own background too: the frames are compared with the
+      // camera's, which show the real background (GUISE_QUALITY_SETTINGS=background=auto:
+      // the default's blurred backdrop).
+      st.background_override = *render::parse_background("keep");
       if (auto e = experiment(st); !e.empty()) return state.SkipWithError(e.c_str());
       auto r = eval::replay(data_path("carphone.mp4"), st, &*av);
       if (!r) return state.SkipWithError(r.error().message.c_str());

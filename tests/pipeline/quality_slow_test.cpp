@@ -270,14 +270,20 @@ TEST(Quality, TheDriversFaceNeverReappearsKeep) {
 }
 
 // The privacy measure can fire: with the driver as the avatar (self-reenactment), the
-// driver's face does reappear at its place.
+// driver's face does reappear at its place. The avatar is frame 0 imported as a user's
+// photo (annotated, with its matte), shown as it is: framing and background keep, so the
+// output is compared with camera frames on what the animation does, not on a backdrop.
 TEST(Quality, SelfReenactmentShowsTheDriver) {
   Clip& c = clip();
-  auto av = avatar::annotate_image(c.frames.front(), {}, *c.aligner, "carphone-0");
+  auto av = avatar::import_photo(c.frames.front(), "carphone-0.png", {}, *c.aligner);
   ASSERT_TRUE(av.ok()) << av.error().message;
+  ASSERT_FALSE(av->matte.empty());
   Settings s;
   s.output = {c.frames.front().cols, c.frames.front().rows, 30, PixelFormat::kI420};
   s.framing = render::Framing::kKeep;
+  auto keep = render::parse_background("keep");
+  ASSERT_TRUE(keep.ok());
+  s.background_override = *keep;
   auto r = replay(test::data_path("carphone.mp4"), s, &*av);
   ASSERT_TRUE(r.ok()) << r.error().message;
   const std::vector<double> ncc = privacy_ncc(c.features, c.frames, r->output);
