@@ -3,8 +3,10 @@
 // would (`guisectl avatar import`): auto-annotation and the foreground matte.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
@@ -201,7 +203,7 @@ double lid_opening(const avatar::Landmarks& p) {
 
 // The shown lids' openings minus the avatar's own (\p rest), one per clip frame, at a lid
 // gain; \p relative_out, if given, takes the user's relative eye openness of each frame
-// (0 where no face was followed).
+// (NaN where no face was followed: a shut eye's is 0).
 std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double* rest_out = nullptr,
                                std::vector<double>* relative_out = nullptr) {
   Settings s;
@@ -222,7 +224,10 @@ std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double*
     EXPECT_TRUE((*p)->process(*cam).ok());
     const bool ok = (*p)->face().ok;
     motion.push_back(ok ? lid_opening((*p)->shown().target) - rest : 0.0);
-    if (relative_out) relative_out->push_back(ok ? (*p)->shown().eye_openness[0] : 0.0);
+    if (relative_out) {
+      relative_out->push_back(ok ? (*p)->shown().eye_openness[0]
+                                 : std::numeric_limits<double>::quiet_NaN());
+    }
   }
   return motion;
 }
@@ -265,7 +270,7 @@ TEST(Photo, ALidsOpeningFollowsTheCamerasEye) {
     ASSERT_GT(rest, 0.05) << "the astronaut's eye is open at rest";
     int followed = 0, moved = 0;
     for (std::size_t i = 0; i < motion.size(); ++i) {
-      if (relative[i] == 0.0) continue;  // no face
+      if (std::isnan(relative[i])) continue;  // no face
       ++followed;
       if (std::abs(relative[i] - 1.0) > 0.1) ++moved;
       const double want = rest * std::max(0.0, 1.0 + gain * (relative[i] - 1.0));
