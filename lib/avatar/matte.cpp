@@ -77,6 +77,26 @@ constexpr int kThinGapPx = 5;  // work pixels
 // A photo whose channels differ by less than this everywhere (grey levels) is grey.
 constexpr int kGreyTolerance = 4;
 
+// A drawn head's outline stroke (drawn_outline()): the jaw points' colours lie within
+// kStrokeSpread (median CIE Lab ΔE from their median) of one ink; a pixel within
+// kInkDistance of it is ink. The outline is searched along kOutlineRays rays from the face
+// centre, in steps of kOutlineStep px out to kOutlineReach times the face's larger side,
+// its radius changing by at most kOutlineSlope steps from one ray to the next; it is
+// taken when ink ends there on kMinOutlineScore of the rays (mean score), else GrabCut's
+// cut stands. Measured on the built-in avatars over photos: ΔE spread 0, score 0.91-0.98.
+constexpr double kStrokeSpread = 6.0;
+constexpr float kInkDistance = 12.f;
+constexpr int kOutlineRays = 180;
+constexpr float kOutlineStep = 0.5f;
+constexpr float kOutlineReach = 2.2f;
+constexpr int kOutlineSlope = 2;
+constexpr float kOutlineSlopeCost = 0.05f;
+constexpr int kInkRun = 4;  // steps of ink inside (and of no ink outside) the outline
+// The first step past the ink lies up to a pixel beyond the ink's edge (pixels are looked
+// up at the nearest): the outline is drawn this far in (px).
+constexpr float kOutlineInset = 0.5f;
+constexpr double kMinOutlineScore = 0.8;
+
 struct FaceFrame {
   cv::Point2f origin, right, up;
   float w = 1, h = 1;
@@ -155,6 +175,126 @@ double jaw_contrast(const cv::Mat& bgr, const Landmarks& l, const FaceFrame& f) 
   return d[d.size() / 2];
 }
 
+// The hull of the jaw and brows, scaled by kSureShrink about its centroid: sure person.
+std::vector<cv::Point> sure_face(const Landmarks& l) {
+  std::vector<cv::Point2f> pts;
+  for (int i = landmark::kJaw.first; i < landmark::kBrows.end(); ++i) pts.push_back(pt(l, i));
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(pts, hull);
+  cv::Point2f c(0, 0);
+  for (const auto& p : hull) c += p;
+  c *= 1.f / static_cast<float>(hull.size());
+  std::vector<cv::Point> sure;
+  for (const auto& p : hull) {
+    const cv::Point2f q = c + (p - c) * kSureShrink;
+    sure.emplace_back(cvRound(q.x), cvRound(q.y));
+  }
+  return sure;
+}
+
+// A drawn head's outline: a drawing (a head that ends at its jaw line) whose jaw line is
+// drawn in one ink, a stroke round the head. Along rays from the face's centre, the
+// outline is where the ink ends going outwards (ink just inside, none just outside); a
+// dynamic programme over the rays (1.5 turns, the middle turn kept, so it closes) picks
+// the radii, changing smoothly from ray to ray, that score best. GrabCut cannot find it
+// when the background beyond has the head's colours (a white mask on a white cup), and
+// stops at its inside when the stroke is nearer the background's colours (a grey stroke
+// on a night sky). Empty when there is no such stroke (photos, a drawing without one).
+std::vector<cv::Point2f> drawn_outline(const cv::Mat& bgr, const Landmarks& l) {
+  const FaceFrame f = face_frame(l);
+  cv::Mat lab;
+  bgr.convertTo(lab, CV_32FC3, 1.0 / 255);
+  cv::cvtColor(lab, lab, cv::COLOR_BGR2Lab);
+  const cv::Rect frame(0, 0, bgr.cols, bgr.rows);
+  auto at = [&](cv::Point2f p) {
+    const cv::Point q(std::clamp(cvRound(p.x), 0, bgr.cols - 1), std::clamp(cvRound(p.y), 0, bgr.rows - 1));
+    return lab.at<cv::Vec3f>(q);
+  };
+  // The ink: the jaw points' median colour, if they agree.
+  std::vector<cv::Vec3f> jaw;
+  for (int i = 3; i <= 13; ++i) jaw.push_back(at(pt(l, i)));
+  cv::Vec3f ink;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<float> v;
+    for (const auto& j : jaw) v.push_back(j[c]);
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    ink[c] = v[v.size() / 2];
+  }
+  std::vector<double> d;
+  for (const auto& j : jaw) d.push_back(cv::norm(j - ink));
+  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
+  if (d[d.size() / 2] > kStrokeSpread) return {};
+
+  cv::Mat sure(bgr.size(), CV_8UC1, cv::Scalar(0));
+  fill(sure, sure_face(l), 255);
+  cv::Point2f centre(0, 0);
+  for (int i = landmark::kJaw.first; i < landmark::kBrows.end(); ++i) centre += pt(l, i);
+  centre *= 1.f / static_cast<float>(landmark::kBrows.end() - landmark::kJaw.first);
+  const int n = kOutlineRays;
+  // Out to kOutlineReach face sizes, never beyond the image's diagonal.
+  const float reach = std::min(kOutlineReach * std::max(f.w, f.h),
+                               std::hypot(static_cast<float>(bgr.cols), static_cast<float>(bgr.rows)));
+  const int r_steps = std::max(2 * kInkRun + 2, cvCeil(reach / kOutlineStep));
+  // score(ray, step): ink share just inside minus just outside; -1 inside the sure face.
+  cv::Mat score(n, r_steps, CV_32F, cv::Scalar(-1));
+  std::vector<int> cum(static_cast<size_t>(r_steps) + 1);
+  std::vector<char> inside(static_cast<size_t>(r_steps));
+  std::vector<cv::Point2f> dir(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const double t = 2 * CV_PI * k / n;
+    dir[static_cast<size_t>(k)] = {static_cast<float>(std::cos(t)), static_cast<float>(std::sin(t))};
+    for (int j = 0; j < r_steps; ++j) {
+      const cv::Point2f p = centre + dir[static_cast<size_t>(k)] * (j * kOutlineStep);
+      const cv::Point q(cvRound(p.x), cvRound(p.y));
+      inside[static_cast<size_t>(j)] = frame.contains(q) && sure.at<uchar>(q) != 0;
+      cum[static_cast<size_t>(j) + 1] = cum[static_cast<size_t>(j)] + (cv::norm(at(p) - ink) < kInkDistance ? 1 : 0);
+    }
+    float* sr = score.ptr<float>(k);
+    for (int j = kInkRun; j + kInkRun <= r_steps; ++j) {
+      if (inside[static_cast<size_t>(j)]) continue;
+      const int in = cum[static_cast<size_t>(j)] - cum[static_cast<size_t>(j - kInkRun)];
+      const int out = cum[static_cast<size_t>(j + kInkRun)] - cum[static_cast<size_t>(j)];
+      sr[j] = static_cast<float>(in - out) / kInkRun;
+    }
+  }
+  // Best smooth path over 1.5 turns.
+  const int steps = n + n / 2;
+  std::vector<float> best(static_cast<size_t>(r_steps)), next(static_cast<size_t>(r_steps));
+  cv::Mat from(steps, r_steps, CV_32S, cv::Scalar(0));
+  for (int j = 0; j < r_steps; ++j) best[static_cast<size_t>(j)] = score.at<float>(0, j);
+  for (int s = 1; s < steps; ++s) {
+    const float* sr = score.ptr<float>(s % n);
+    int* fr = from.ptr<int>(s);
+    for (int j = 0; j < r_steps; ++j) {
+      float b = -1e30f;
+      int arg = j;
+      for (int dj = -kOutlineSlope; dj <= kOutlineSlope; ++dj) {
+        const int i = j + dj;
+        if (i < 0 || i >= r_steps) continue;
+        const float v = best[static_cast<size_t>(i)] - kOutlineSlopeCost * static_cast<float>(std::abs(dj));
+        if (v > b) b = v, arg = i;
+      }
+      next[static_cast<size_t>(j)] = b + sr[j];
+      fr[j] = arg;
+    }
+    best.swap(next);
+  }
+  std::vector<int> path(static_cast<size_t>(steps));
+  path.back() = static_cast<int>(std::max_element(best.begin(), best.end()) - best.begin());
+  for (int s = steps - 1; s > 0; --s) {
+    path[static_cast<size_t>(s) - 1] = from.at<int>(s, path[static_cast<size_t>(s)]);
+  }
+  std::vector<cv::Point2f> outline(static_cast<size_t>(n));
+  double total = 0;
+  for (int s = n / 4; s < n / 4 + n; ++s) {
+    const int k = s % n, j = path[static_cast<size_t>(s)];
+    total += score.at<float>(k, j);
+    outline[static_cast<size_t>(k)] = centre + dir[static_cast<size_t>(k)] * (j * kOutlineStep - kOutlineInset);
+  }
+  if (total / n < kMinOutlineScore) return {};
+  return outline;
+}
+
 struct Seeds {
   cv::Mat labels;    // GrabCut's: sure/probable person/background
   cv::Mat train_fg;  // where the person's colour model is learnt (confident person)
@@ -202,19 +342,7 @@ Seeds seed(cv::Size size, const Landmarks& l, bool body) {
   }
   if (body) fill(labels, neck, cv::GC_PR_FGD);
   // The face: sure person.
-  std::vector<cv::Point2f> pts;
-  for (int i = landmark::kJaw.first; i < landmark::kBrows.end(); ++i) pts.push_back(pt(l, i));
-  std::vector<cv::Point2f> hull;
-  cv::convexHull(pts, hull);
-  cv::Point2f c(0, 0);
-  for (const auto& p : hull) c += p;
-  c *= 1.f / static_cast<float>(hull.size());
-  std::vector<cv::Point> sure;
-  for (const auto& p : hull) {
-    const cv::Point2f q = c + (p - c) * kSureShrink;
-    sure.emplace_back(cvRound(q.x), cvRound(q.y));
-  }
-  fill(labels, sure, cv::GC_FGD);
+  fill(labels, sure_face(l), cv::GC_FGD);
 
   // Colour models: the person's from the face, the forehead above the brows and, with a
   // body, the hair above them and the neck and chest under the chin; the background's
@@ -433,6 +561,26 @@ Result<cv::Mat> compute_matte(const cv::Mat& bgr, const Landmarks& landmarks, co
 
   const cv::Mat input = is_grey(work) ? grey_features(work) : work;
   const bool body = jaw_contrast(work, lw, frame) < kNoNeckContrast;
+  // The fine copy (the photo, or at most refine_px).
+  const int full_longer = std::max(bgr.cols, bgr.rows);
+  const double rs = full_longer > o.refine_px ? static_cast<double>(o.refine_px) / full_longer : 1.0;
+  cv::Mat fine = bgr;
+  if (rs < 1.0) cv::resize(bgr, fine, cv::Size(), rs, rs, cv::INTER_AREA);
+  if (!body) {
+    // A drawing with an outline stroke: the head is what the stroke encloses.
+    Landmarks lf = landmarks;
+    lf.col(0) *= static_cast<float>(static_cast<double>(fine.cols) / bgr.cols);
+    lf.col(1) *= static_cast<float>(static_cast<double>(fine.rows) / bgr.rows);
+    if (const auto outline = drawn_outline(fine, lf); !outline.empty()) {
+      constexpr int kShift = 4;
+      std::vector<cv::Point> poly;
+      for (const auto& q : outline) poly.emplace_back(cvRound(q.x * (1 << kShift)), cvRound(q.y * (1 << kShift)));
+      cv::Mat out(fine.size(), CV_8UC1, cv::Scalar(0));
+      cv::fillPoly(out, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255), cv::LINE_AA, kShift);
+      if (out.size() != bgr.size()) cv::resize(out, out, bgr.size(), 0, 0, cv::INTER_LINEAR);
+      return out;
+    }
+  }
   Seeds seeds = seed(work.size(), lw, body);
   cv::Mat& labels = seeds.labels;
   const cv::Mat sure = labels == cv::GC_FGD;
@@ -477,13 +625,9 @@ Result<cv::Mat> compute_matte(const cv::Mat& bgr, const Landmarks& landmarks, co
   }
   cut = clean(cut, sure, frame.w * frame.h);
 
-  // The fine copy (the photo, or at most refine_px): the cut is redone there in a band
-  // along the upsampled outline with the same colour models, then its edge softened by a
-  // guided filter on the photo's grey levels.
-  const int full_longer = std::max(bgr.cols, bgr.rows);
-  const double rs = full_longer > o.refine_px ? static_cast<double>(o.refine_px) / full_longer : 1.0;
-  cv::Mat fine = bgr;
-  if (rs < 1.0) cv::resize(bgr, fine, cv::Size(), rs, rs, cv::INTER_AREA);
+  // On the fine copy the cut is redone in a band along the upsampled outline with the
+  // same colour models, then its edge softened by a guided filter on the photo's grey
+  // levels.
   const double per_work_px = static_cast<double>(fine.cols) / work.cols;
   cv::Mat p;
   cut.convertTo(p, CV_32F, 1.0 / 255.0);

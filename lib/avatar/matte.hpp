@@ -39,7 +39,9 @@ struct MatteOptions {
 /// goes on into a neck, a neck and shoulder region below the chin down to the bottom edge
 /// are probable person; sure background lies only far from the head and shoulders, so a
 /// tight crop whose hair or shoulders touch the border keeps them. A head that ends at
-/// its jaw line (a drawing, a mask: high colour contrast across the jaw) gets no body.
+/// its jaw line (a drawing, a mask: high colour contrast across the jaw) gets no body;
+/// if its jaw line is drawn in one ink, a stroke round the head, the matte is what that
+/// stroke encloses (found along rays from the face, no GrabCut).
 /// The colour models are learnt from the confident zones only (face, forehead, neck and
 /// chest; beside and above the head), then GrabCut iterates. Grey photos get a local
 /// texture channel. The cut is cleaned (the parts connected to the face, holes filled),
@@ -47,8 +49,9 @@ struct MatteOptions {
 /// filter on the photo's grey levels.
 ///
 /// \return CV_8UC1 of \p bgr's size, 255 = person, 0 = background, soft at the edge.
-/// Deterministic (cv::theRNG() is seeded, and restored after). About 0.7 s of CPU for a
-/// 512x512 photo; bounded for big ones (work_px, refine_px).
+/// Deterministic (cv::theRNG() is seeded, and restored after). About 0.5-0.7 s of CPU for
+/// a 512x512 photo, 10 ms for a drawing with an outline stroke; bounded for big ones
+/// (work_px, refine_px).
 Result<cv::Mat> compute_matte(const cv::Mat& bgr, const Landmarks& landmarks,
                               const MatteOptions& options = {});
 

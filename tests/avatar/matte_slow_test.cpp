@@ -41,12 +41,10 @@ struct Floor {
   const char* tag;
   double iou, outline;
 };
+// (The built-in avatars all meet the targets since their outline stroke is followed: the
+// white mask over the white cup was 0.68 / 36 %, the robot's grey stroke on the night sky
+// 0.93 / 46 %.)
 constexpr Floor kBelowTarget[] = {
-    // The white porcelain mask over the white cup's rim: the same colours, joined.
-    {"mask-on-coffee", 0.66, 0.33},
-    // The robot's grey outline stroke goes with the dark night sky: the matte ends inside
-    // the 5 px stroke.
-    {"robot-on-rocket", 0.92, 0.42},
     // Background beside the suit with the suit's colours joins it: the red saucer and the
     // spoon, a patch of the cat's fur, the launch pad's lights.
     {"astronaut-on-coffee", 0.92, 0.77},
