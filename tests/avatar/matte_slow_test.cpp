@@ -3,6 +3,7 @@
 #include <ctime>
 #include <cstdlib>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -230,6 +231,43 @@ TEST(Matte, TightCropKeepsHairAtTheTopAndShouldersAtTheBottom) {
   const cv::Mat top = got.row(0) & truth.row(0), bottom = got.row(got.rows - 1) & truth.row(truth.rows - 1);
   EXPECT_GE(cv::countNonZero(top), kMinBorderKept * cv::countNonZero(truth.row(0)));
   EXPECT_GE(cv::countNonZero(bottom), kMinBorderKept * cv::countNonZero(truth.row(truth.rows - 1)));
+}
+
+// A drawn head whose outline is not one ink (each pixel of its stroke a random colour) is
+// no stroke to follow: GrabCut cuts it, as well as the plain cartoon's.
+TEST(Matte, ADrawingWithoutAnOutlineStrokeIsCutByGrabCut) {
+  if (!aligner()) GTEST_SKIP() << "dlib's 68-point model is not installed (libdlib-data)";
+  auto cartoon = make_builtin_avatar("cartoon", 512);
+  ASSERT_TRUE(cartoon.ok());
+  cv::Mat image = cartoon->image.clone();
+  const cv::Mat truth = cartoon->matte >= 128;
+  cv::Mat inner;
+  cv::erode(truth, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(11, 11)));
+  const cv::Mat ring = truth & ~inner;  // the stroke and a little of the face inside it
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> level(0, 255);
+  int recoloured = 0;
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      if (!ring.at<uchar>(y, x)) continue;
+      image.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uchar>(level(rng)), static_cast<uchar>(level(rng)),
+                                            static_cast<uchar>(level(rng)));
+      ++recoloured;
+    }
+  }
+  ASSERT_GT(recoloured, 1000);
+  const cv::Mat img = composite(image, cartoon->matte, cover(read("skimage/chelsea.png"), image.size()));
+  auto a = annotate_image(img, {}, *aligner(), "noisy-outline");
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  auto m = compute_matte(img, a->landmarks);
+  ASSERT_TRUE(m.ok()) << m.error().message;
+  dump("noisy-outline-on-chelsea", img, *m, cartoon->matte, &a->landmarks);
+  const cv::Mat got = *m >= 128;
+  const double j = iou(got, truth), near = outline_within(got, truth, kOutlineTolerancePx);
+  std::cout << "matte noisy-outline-on-chelsea: IoU " << j << ", outline within " << kOutlineTolerancePx
+            << " px: " << 100 * near << "%\n";
+  EXPECT_GE(j, kMinIoU);
+  EXPECT_GE(near, kMinOutlineWithinTolerance);
 }
 
 TEST(Matte, BuiltinAvatarsCarryTheirExactMatte) {

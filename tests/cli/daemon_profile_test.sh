@@ -125,7 +125,15 @@ check "guised still runs" kill -0 "$pid"
 stop_daemon
 rm "$PROFILE"
 
-# Offline: replay --profile.
+# Offline: replay --profile. guisectl replay runs no engine thread: under ThreadSanitizer
+# (tests/sanitize/run.sh tsan, which runs this test for the daemon's threads above) there
+# is nothing for it to check there, and its four replays took about 90 s; AddressSanitizer
+# and the plain build run them.
+if [ "${GUISE_SANITIZED:-}" = tsan ]; then
+  echo "note: the offline replays are left to the asan and plain runs (single-threaded)"
+  finish
+  exit
+fi
 "$GUISECTL" replay "$CLIP" --size 160x120 --quiet --out "$T/plain.y4m"
 "$GUISECTL" replay "$CLIP" --size 160x120 --quiet --profile "$T/good.json" --out "$T/profiled.y4m"
 check "replay --profile renders" test $? = 0
