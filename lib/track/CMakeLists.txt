@@ -6,3 +6,10 @@ guise_stage(track PUBLIC guise_core opencv_core opencv_imgproc opencv_objdetect 
 target_compile_definitions(guise_track PRIVATE
     GUISE_SOURCE_MODEL_DIR="${PROJECT_SOURCE_DIR}/models"
     GUISE_INSTALLED_MODEL_DIR="${GUISE_DATADIR}/models")
+# Sanitizer builds (tests/sanitize/run.sh): dlib's HOG scan (hog.cpp, dlib's template code
+# and nothing of guise's) is not instrumented, like the prebuilt OpenCV and libdlib. With it
+# instrumented, ASan's unit and CLI tests spent about nine tenths of their time there
+# (ImportAvatar.AnnotatesTheMenpoPhotos: 87 s, 8 s without).
+if(GUISE_SANITIZE)
+  set_source_files_properties(hog.cpp PROPERTIES COMPILE_OPTIONS "-fno-sanitize=all")
+endif()

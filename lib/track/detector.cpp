@@ -3,16 +3,15 @@
 #include <algorithm>
 #include <cstdint>
 
-#include <dlib/image_processing/frontal_face_detector.h>
 #include <opencv2/imgproc.hpp>
 
 #include "core/option_check.hpp"
-#include "track/dlib_view.hpp"
+#include "track/hog.hpp"
 
 namespace guise::track {
 
 struct Detector::Impl {
-  dlib::frontal_face_detector hog = dlib::get_frontal_face_detector();
+  detail::HogDetector hog;
   cv::Mat resized, equalized;  // reused between calls
 };
 
@@ -64,19 +63,19 @@ std::vector<cv::Rect> Detector::detect_at(const cv::Mat& gray, double k) {
     img = &impl_->resized;
   }
   if (img->cols < options_.hog_window_px || img->rows < options_.hog_window_px) return out;
-  std::vector<dlib::rectangle> dets = impl_->hog(detail::GrayView(*img), options_.threshold);
+  std::vector<cv::Rect> dets = impl_->hog.scan(*img, options_.threshold);
   if (dets.empty() && percentile99(*img) < kDimBelow) {
     // HOG's gradients of a dim frame are few grey levels against the sensor's noise;
     // stretched, the face's edges reach the strengths the detector was trained on.
     cv::equalizeHist(*img, impl_->equalized);
-    dets = impl_->hog(detail::GrayView(impl_->equalized), options_.threshold);
+    dets = impl_->hog.scan(impl_->equalized, options_.threshold);
   }
   out.reserve(dets.size());
   for (const auto& d : dets) {
-    const int x = static_cast<int>(std::lround(d.left() / k));
-    const int y = static_cast<int>(std::lround(d.top() / k));
-    const int w = static_cast<int>(std::lround(d.width() / k));
-    const int h = static_cast<int>(std::lround(d.height() / k));
+    const int x = static_cast<int>(std::lround(d.x / k));
+    const int y = static_cast<int>(std::lround(d.y / k));
+    const int w = static_cast<int>(std::lround(d.width / k));
+    const int h = static_cast<int>(std::lround(d.height / k));
     out.emplace_back(x, y, w, h);
   }
   std::stable_sort(out.begin(), out.end(),
