@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -147,6 +148,13 @@ std::vector<cv::Point> frame_poly(const FaceFrame& f, std::initializer_list<std:
   return v;
 }
 
+// The median of \p v (its upper middle element when even); \p v non-empty.
+template <class T>
+T median(std::vector<T> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
 // Whether the face continues into a neck: across the lower jaw line a person's skin goes
 // on into the neck's (a shadow at most), while a drawn or masked head ends at an outline
 // with the background behind. Median colour difference (CIE Lab) between points just
@@ -171,8 +179,7 @@ double jaw_contrast(const cv::Mat& bgr, const Landmarks& l, const FaceFrame& f) 
     d.push_back(cv::norm(lab.at<cv::Vec3f>(pi) - lab.at<cv::Vec3f>(po)));
   }
   if (d.empty()) return 0;  // the jaw is at the border: a tight crop of a person
-  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
-  return d[d.size() / 2];
+  return median(std::move(d));
 }
 
 // The hull of the jaw and brows, scaled by kSureShrink about its centroid: sure person.
@@ -217,13 +224,11 @@ std::vector<cv::Point2f> drawn_outline(const cv::Mat& bgr, const Landmarks& l) {
   for (int c = 0; c < 3; ++c) {
     std::vector<float> v;
     for (const auto& j : jaw) v.push_back(j[c]);
-    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-    ink[c] = v[v.size() / 2];
+    ink[c] = median(std::move(v));
   }
   std::vector<double> d;
   for (const auto& j : jaw) d.push_back(cv::norm(j - ink));
-  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
-  if (d[d.size() / 2] > kStrokeSpread) return {};
+  if (median(std::move(d)) > kStrokeSpread) return {};
 
   cv::Mat sure(bgr.size(), CV_8UC1, cv::Scalar(0));
   fill(sure, sure_face(l), 255);

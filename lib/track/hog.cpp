@@ -13,8 +13,6 @@ struct HogDetector::Impl {
 
 HogDetector::HogDetector() : impl_(std::make_unique<Impl>()) {}
 HogDetector::~HogDetector() = default;
-HogDetector::HogDetector(HogDetector&&) noexcept = default;
-HogDetector& HogDetector::operator=(HogDetector&&) noexcept = default;
 
 std::vector<cv::Rect> HogDetector::scan(const cv::Mat& gray, double threshold) {
   const std::vector<dlib::rectangle> dets = impl_->hog(GrayView(gray), threshold);

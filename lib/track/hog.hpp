@@ -17,8 +17,6 @@ class HogDetector {
  public:
   HogDetector();
   ~HogDetector();
-  HogDetector(HogDetector&&) noexcept;
-  HogDetector& operator=(HogDetector&&) noexcept;
 
   /// \brief The faces in \p gray (CV_8UC1, read in place) whose score is above
   /// \p threshold, in its pixels (dlib's inclusive rectangles as x, y, width, height).
