@@ -264,6 +264,40 @@ cv::Mat backdrop(const cv::Mat& image, const cv::Mat& matte, const cv::Matx23d& 
   out.convertTo(out, CV_8UC3);
   return out;
 }
+
+// OpenCV's bicubic kernel (a = -0.75) at offset t in [0, 1): the weights of the pixels at
+// -1, 0, 1 and 2.
+void cubic_weights(float t, float w[4]) {
+  constexpr float a = -0.75f;
+  w[0] = ((a * (t + 1) - 5 * a) * (t + 1) + 8 * a) * (t + 1) - 4 * a;
+  w[1] = ((a + 2) * t - (a + 3)) * t * t + 1;
+  w[2] = ((a + 2) * (1 - t) - (a + 3)) * (1 - t) * (1 - t) + 1;
+  w[3] = 1.f - w[0] - w[1] - w[2];
+}
+
+// One axis of warp_cubic_scale(): for each of \p n output positions, its four source
+// indices (clamped to 0..\p len - 1: the edge replicated) and weights. \p inv_k and
+// \p inv_t map an output position to the source (the inverse transform's entries); the
+// position is rounded to 1/1024 and then to 1/32 pixel in the fixed point of OpenCV's
+// warpAffine, so the taps and weights are the ones it takes: across a row (\p across) it
+// adds the rounded offset and the rounded step, down a column it rounds the sum.
+void cubic_taps(int n, double inv_k, double inv_t, int len, bool across, std::vector<int>& idx,
+                std::vector<float>& w) {
+  constexpr int kAbScale = 1 << 10, kTab = 32;
+  idx.resize(4 * static_cast<std::size_t>(n));
+  w.resize(4 * static_cast<std::size_t>(n));
+  const int half = kAbScale / kTab / 2;
+  for (int i = 0; i < n; ++i) {
+    const int at = across ? cvRound(inv_t * kAbScale) + cvRound(inv_k * i * kAbScale)
+                          : cvRound((inv_k * i + inv_t) * kAbScale);
+    const int fixed = (at + half) >> 5;  // 1/32 pixel
+    const int whole = fixed >> 5;
+    cubic_weights(static_cast<float>(fixed & (kTab - 1)) / kTab, &w[4 * static_cast<std::size_t>(i)]);
+    for (int j = 0; j < 4; ++j) {
+      idx[4 * static_cast<std::size_t>(i) + j] = std::clamp(whole - 1 + j, 0, len - 1);
+    }
+  }
+}
 }  // namespace
 
 Result<Background> parse_background(std::string_view spec) {
@@ -353,50 +387,112 @@ bool covers_output(cv::Size image_size, const cv::Mat& to_output, cv::Size outpu
   return true;
 }
 
+void warp_cubic_scale(const cv::Mat& image, const cv::Matx23d& m, cv::Size size, cv::Mat& out) {
+  CV_Assert(image.type() == CV_8UC3 && m(0, 1) == 0 && m(1, 0) == 0 && m(0, 0) != 0 && m(1, 1) != 0);
+  std::vector<int> xi, yi;
+  std::vector<float> xw, yw;
+  cv::Matx23d inv;
+  cv::invertAffineTransform(m, inv);
+  cubic_taps(size.width, inv(0, 0), inv(0, 2), image.cols, true, xi, xw);
+  cubic_taps(size.height, inv(1, 1), inv(1, 2), image.rows, false, yi, yw);
+  // The source rows the output reads, interpolated across first (float, 3 channels).
+  const auto [lo, hi] = std::minmax_element(yi.begin(), yi.end());
+  const int r0 = *lo, rows = *hi - *lo + 1;
+  cv::Mat across(rows, size.width, CV_32FC3);
+  for (int r = 0; r < rows; ++r) {
+    const auto* s = image.ptr<cv::Vec3b>(r0 + r);
+    auto* d = across.ptr<cv::Vec3f>(r);
+    for (int x = 0; x < size.width; ++x) {
+      const int* i = &xi[4 * static_cast<std::size_t>(x)];
+      const float* w = &xw[4 * static_cast<std::size_t>(x)];
+      for (int ch = 0; ch < 3; ++ch) {
+        d[x][ch] = w[0] * s[i[0]][ch] + w[1] * s[i[1]][ch] + w[2] * s[i[2]][ch] + w[3] * s[i[3]][ch];
+      }
+    }
+  }
+  out.create(size, CV_8UC3);
+  const int n = 3 * size.width;
+  for (int y = 0; y < size.height; ++y) {
+    const int* i = &yi[4 * static_cast<std::size_t>(y)];
+    const float* w = &yw[4 * static_cast<std::size_t>(y)];
+    const float* a = across.ptr<float>(i[0] - r0);
+    const float* b = across.ptr<float>(i[1] - r0);
+    const float* c = across.ptr<float>(i[2] - r0);
+    const float* e = across.ptr<float>(i[3] - r0);
+    auto* d = out.ptr<std::uint8_t>(y);
+    for (int k = 0; k < n; ++k) {
+      const float v = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * e[k];
+      d[k] = static_cast<std::uint8_t>(std::clamp(v + 0.5f, 0.f, 255.f));
+    }
+  }
+}
+
 cv::Mat compose_framed(const cv::Mat& image, const cv::Mat& matte, const cv::Mat& to_output,
                        cv::Size output, const Mesh& mesh, const Background& background) {
   const cv::Matx23d m(to_output.ptr<double>());
   const bool covered = covers_output(image.size(), to_output, output);
-  cv::Mat framed;
   // An enlarged photo is interpolated bicubically: bilinear ramps between its pixels read
   // as smeared, a small photo shown large looks sharper this way. (Drawings on a flat
   // ground keep the bilinear warp they were tuned with.)
   const bool drawing = flat_ground(image);
   const bool enlarged = (std::abs(m(0, 0)) > 1 || std::abs(m(1, 1)) > 1) && !drawing;
-  cv::warpAffine(image, framed, to_output, output, enlarged ? cv::INTER_CUBIC : cv::INTER_LINEAR,
-                 cv::BORDER_REPLICATE);
+  const int interpolation = enlarged ? cv::INTER_CUBIC : cv::INTER_LINEAR;
   using avatar::BackgroundMode;
-  if (background.mode == BackgroundMode::kKeep && (covered || drawing)) return framed;
-
-  // What shows behind: the backdrop, a colour or an image, whole-frame.
-  cv::Mat behind;
-  if (background.mode == BackgroundMode::kColour) {
-    behind = cv::Mat(output, CV_8UC3, background.colour);
-  } else if (background.mode == BackgroundMode::kImage && !background.image.empty()) {
-    behind = cover(background.image, output);
-  } else {
-    behind = backdrop(image, matte, m, output);
+  const bool separable = interpolation == cv::INTER_CUBIC && image.type() == CV_8UC3 &&
+                         m(0, 1) == 0 && m(1, 0) == 0;
+  auto warp = [&](const cv::Mat& src, const cv::Matx23d& to, cv::Size size, cv::Mat& out) {
+    if (separable) {
+      warp_cubic_scale(src, to, size, out);
+    } else {
+      cv::warpAffine(src, out, to, size, interpolation, cv::BORDER_REPLICATE);
+    }
+  };
+  if (background.mode == BackgroundMode::kKeep && (covered || drawing)) {
+    cv::Mat framed;
+    warp(image, m, output, framed);
+    return framed;
   }
+
   // How much of the avatar shows: the photo (its edges feathered) and, unless kept, only
-  // its person.
+  // its person. Where the photo's coverage is 0 the frame is what lies behind, so the
+  // photo and its matte are warped, and blended, in the coverage's bounding box only
+  // (28 % of a 1280x720 frame for takeo's 2:3 portrait).
   const cv::Mat photo = covered ? cv::Mat() : feathered_coverage(image.size(), m, output);
+  const cv::Rect roi = photo.empty() ? cv::Rect(cv::Point(0, 0), output) : cv::boundingRect(photo);
+  // What shows behind: the backdrop, a colour or an image, whole-frame (its own copy: the
+  // photo is blended into it).
+  cv::Mat framed;
+  if (background.mode == BackgroundMode::kColour) {
+    framed = cv::Mat(output, CV_8UC3, background.colour);
+  } else if (background.mode == BackgroundMode::kImage && !background.image.empty()) {
+    framed = cover(background.image, output);
+  } else {
+    framed = backdrop(image, matte, m, output);
+  }
+  if (roi.empty()) return framed;
+  // The photo's transform into the box.
+  cv::Matx23d in_roi = m;
+  in_roi(0, 2) -= roi.x;
+  in_roi(1, 2) -= roi.y;
+  cv::Mat front;
+  warp(image, in_roi, roi.size(), front);
   cv::Mat person;
   if (background.mode != BackgroundMode::kKeep) {
     if (!matte.empty()) {
-      cv::warpAffine(matte, person, to_output, output, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      cv::warpAffine(matte, person, in_roi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     } else {
-      person = head_mask(mesh, output);
+      person = head_mask(mesh, output)(roi);
     }
   }
-  for (int y = 0; y < output.height; ++y) {
-    auto* f = framed.ptr<cv::Vec3b>(y);
-    const auto* g = behind.ptr<cv::Vec3b>(y);
-    const auto* c = photo.empty() ? nullptr : photo.ptr<std::uint8_t>(y);
+  for (int y = 0; y < roi.height; ++y) {
+    const auto* f = front.ptr<cv::Vec3b>(y);
+    auto* g = framed.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    const auto* c = photo.empty() ? nullptr : photo.ptr<std::uint8_t>(roi.y + y) + roi.x;
     const auto* a = person.empty() ? nullptr : person.ptr<std::uint8_t>(y);
-    for (int x = 0; x < output.width; ++x) {
+    for (int x = 0; x < roi.width; ++x) {
       const int w = (c ? c[x] : 255) * (a ? a[x] : 255);
       for (int ch = 0; ch < 3; ++ch) {
-        f[x][ch] = static_cast<std::uint8_t>((f[x][ch] * w + g[x][ch] * (255 * 255 - w) +
+        g[x][ch] = static_cast<std::uint8_t>((f[x][ch] * w + g[x][ch] * (255 * 255 - w) +
                                               255 * 255 / 2) / (255 * 255));
       }
     }

@@ -30,6 +30,12 @@ Result<Background> parse_background(std::string_view spec);
 /// \brief The background \p avatar's package asks for (avatar.json "background").
 Background avatar_background(const avatar::Avatar& avatar);
 
+/// \brief \p image (BGR 8 bit) bicubically warped into a \p size frame by \p m, a scale and
+/// translation (no rotation or shear), edge pixels replicated: what cv::warpAffine with
+/// INTER_CUBIC and BORDER_REPLICATE gives (within a grey level), done as two 1D passes
+/// (8 taps a pixel, not 16). An avatar switch's largest step.
+void warp_cubic_scale(const cv::Mat& image, const cv::Matx23d& m, cv::Size size, cv::Mat& out);
+
 /// \brief The framed avatar on its backdrop, once per avatar (set_avatar), so it costs
 /// nothing per frame.
 ///

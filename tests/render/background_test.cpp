@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <tuple>
 
 #include <unistd.h>
 
@@ -152,6 +153,41 @@ TEST(Background, TheBackdropDarkensAwayFromThePhoto) {
   // The same on the right, and the photo's own middle is the backdrop at its brightest.
   EXPECT_LE(out.at<cv::Vec3b>(row, 399)[1], at_edge - kMinDarkening);
   EXPECT_GE(out.at<cv::Vec3b>(row, 200)[1], at_edge);
+}
+
+// The separable bicubic warp stands in for cv::warpAffine (INTER_CUBIC, edges replicated)
+// at an avatar switch: the same picture within a grey level, on noise (the worst case for
+// a cubic's overshoot) and on a smooth photo-like image, enlarged by various factors and
+// shifted by fractions of a pixel, the frame reaching past the image on every side.
+TEST(Background, SeparableCubicWarpIsOpenCVsWithinALevel) {
+  constexpr int kMaxDifference = 1;           // grey levels
+  constexpr double kMaxDifferingShare = 0.01;  // of the channel values (measured 0.03-0.27 %)
+  cv::RNG rng(20261225);
+  cv::Mat noise(150, 225, CV_8UC3);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
+  cv::Mat smooth;
+  cv::GaussianBlur(noise, smooth, cv::Size(0, 0), 3);
+  cv::normalize(smooth, smooth, 0, 255, cv::NORM_MINMAX);
+  const cv::Size frame(640, 360);
+  for (const cv::Mat& image : {noise, smooth}) {
+    for (const auto& [k, tx, ty] : {std::tuple{2.37, 13.3, -40.71}, std::tuple{3.1, -70.5, 2.25},
+                                     std::tuple{1.04, 300.9, 150.02}, std::tuple{4.0, 0.0, 0.0}}) {
+      const cv::Matx23d m(k, 0, tx, 0, k * 1.01, ty);
+      cv::Mat want, got;
+      cv::warpAffine(image, want, m, frame, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+      warp_cubic_scale(image, m, frame, got);
+      ASSERT_EQ(got.size(), frame);
+      ASSERT_EQ(got.type(), CV_8UC3);
+      cv::Mat diff;
+      cv::absdiff(want, got, diff);
+      double worst = 0;
+      cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
+      const double differing =
+          static_cast<double>(cv::countNonZero(diff.reshape(1))) / static_cast<double>(diff.total() * 3);
+      EXPECT_LE(worst, kMaxDifference) << "scale " << k << ", shift " << tx << ", " << ty;
+      EXPECT_LE(differing, kMaxDifferingShare) << "scale " << k << ", shift " << tx << ", " << ty;
+    }
+  }
 }
 
 TEST(Background, ChangesLiveAndKeepRestoresTheSameFrame) {
