@@ -3,7 +3,8 @@
 # frame is repeated, the stall is reported, and the output resumes afterwards.
 . "$(dirname "$0")/lib.sh"
 
-"$GUISED" --source "replay:$CLIP?stall_at=20&stall_for=1500" --sink "y4m:$T/out.y4m" \
+stall_at=20
+"$GUISED" --source "replay:$CLIP?stall_at=$stall_at&stall_for=1500" --sink "y4m:$T/out.y4m" \
   --size 320x240 --frames 120 --stats "$T/stats.json" 2>"$T/log"
 check "guised exits 0" test $? = 0
 fps=$(json "$T/stats.json" output_fps)
@@ -14,6 +15,9 @@ check "frames repeated during the stall ($repeated >= 30)" test "$repeated" -ge 
 check "one stall counted" test "$(json "$T/stats.json" stalls)" = 1
 check "the stall is logged" grep -q "camera: no frame for 1.0 s (stalled); showing the neutral avatar" "$T/log"
 check "frames flow again after it" grep -q "camera: receiving frames" "$T/log"
-check "processing resumed ($(json "$T/stats.json" frames_processed) frames > 40)" \
-  test "$(json "$T/stats.json" frames_processed)" -gt 40
+# More frames processed than the camera gave before the stall: some came after it. (How
+# many depends on the machine: under ThreadSanitizer, beside a build, 40 in all.)
+processed=$(json "$T/stats.json" frames_processed)
+check "processing resumed ($processed frames processed > the $stall_at before the stall)" \
+  test "$processed" -gt "$stall_at"
 finish
