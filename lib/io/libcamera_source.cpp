@@ -93,6 +93,12 @@ class LibcameraSource final : public Source {
   Result<void> start();
   Result<CameraFrame> read(std::chrono::milliseconds timeout) override;
   Result<void> reopen() override;
+  /// \brief A camera that stalled while still there: let it go and start it again.
+  /// (reopen() keeps a camera that is not lost, so it cannot stand in for this.)
+  Result<void> restart() override {
+    stop();
+    return start();
+  }
   SourceInfo info() const override {
     std::lock_guard lock(mutex_);
     return info_;
@@ -474,6 +480,19 @@ Result<void> LibcameraSource::reopen() {
     if (!lost_ && running_) return {};
   }
   stop();
+  // A fresh camera manager for each try. libcamera 0.0.3 (Debian 12) connects its hotplug
+  // handler once more each time it runs, so the n-th media device added is matched 2^(n-1)
+  // times over: after a dozen re-plugs the camera took seconds to come back, then half a
+  // minute, then not within 40 s, and the handler's connections grew the heap. A manager
+  // started now enumerates what is plugged in now, with one connection. libcamera allows
+  // one manager per process: this source's camera is let go above, and its reference to
+  // the old manager here, so that shared_manager() makes a new one.
+  manager_.reset();
+  std::string error;
+  manager_ = shared_manager(&error);
+  if (!manager_) {
+    return make_error(Errc::kIo, fmt::format("libcamera camera '{}': {}", id_, error));
+  }
   return start();
 }
 

@@ -22,7 +22,8 @@
 // DIR is the function's configfs directory (.../functions/uvc.0); the node defaults to
 // the video node named after the UDC ("dummy_udc"). --status FILE is rewritten at
 // each stream off: "streams=N last=FORMAT WxH frames=F seconds=S fps=R interval_fps=I".
-// Log lines go to stderr ("uvc_gadget: ...").
+// Log lines go to stderr ("uvc_gadget: ..."). SIGUSR1 stalls the stream: the device stays,
+// but no frame is sent until the host stops the stream and starts it again.
 #include <fcntl.h>
 #include <linux/usb/ch9.h>
 #include <linux/usb/g_uvc.h>
@@ -60,7 +61,9 @@ using Clock = std::chrono::steady_clock;
 
 constexpr unsigned kBuffers = 4;
 volatile std::sig_atomic_t g_stop = 0;
+volatile std::sig_atomic_t g_stall = 0;
 void on_signal(int) { g_stop = 1; }
+void on_stall(int) { g_stall = 1; }
 
 void say(const char* format, ...) {
   std::va_list args;
@@ -222,6 +225,7 @@ class Gadget {
   std::uint8_t ae_mode_ = 1;
 
   bool streaming_ = false;
+  bool stalled_ = false;  // SIGUSR1: no frame until the host starts the stream again
   const FormatDesc* format_ = nullptr;
   const FrameDesc* frame_ = nullptr;
   double interval_s_ = 0;
@@ -388,6 +392,8 @@ bool Gadget::stream_on() {
     return false;
   }
   streaming_ = true;  // from here stream_off() undoes what is done
+  stalled_ = false;
+  g_stall = 0;
   for (unsigned i = 0; i < rb.count; ++i) {
     v4l2_buffer b{};
     b.type = rb.type;
@@ -508,7 +514,11 @@ int Gadget::run() {
   }
   while (!g_stop) {
     int timeout_ms = 1000;
-    if (streaming_ && !free_.empty()) {
+    if (g_stall && streaming_ && !stalled_) {
+      stalled_ = true;
+      say("stalled: no frame until the host starts the stream again");
+    }
+    if (streaming_ && !stalled_ && !free_.empty()) {
       const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next_due_ - Clock::now());
       timeout_ms = int(std::clamp<long long>(wait.count(), 0, 1000));
     }
@@ -531,7 +541,7 @@ int Gadget::run() {
         say("the gadget's node is gone (unbound from the UDC): closing it");
         break;
       }
-      if (!streaming_) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (!streaming_ || stalled_) std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     if (streaming_ && (p.revents & POLLOUT)) {
       v4l2_buffer b{};
@@ -539,7 +549,7 @@ int Gadget::run() {
       b.memory = V4L2_MEMORY_MMAP;
       while (xioctl(fd_, VIDIOC_DQBUF, &b) == 0) free_.push_back(b.index);
     }
-    if (streaming_ && !free_.empty() && Clock::now() >= next_due_) {
+    if (streaming_ && !stalled_ && !free_.empty() && Clock::now() >= next_due_) {
       queue_frame(free_.back());
       free_.pop_back();
     }
@@ -626,6 +636,7 @@ int main(int argc, char** argv) {
   }
   std::signal(SIGTERM, on_signal);
   std::signal(SIGINT, on_signal);
+  std::signal(SIGUSR1, on_stall);
   Gadget gadget(fd, std::move(formats), read_uint(fs::path(function) / "streaming/bInterfaceNumber"),
                 read_uint(fs::path(function) / "streaming_maxpacket"), clip, status);
   say("%s: serving", node.c_str());
