@@ -198,9 +198,11 @@ std::string experiment(Settings& st) {
       st.pose_damping = v;
     } else if (key == "lids") {
       st.photo_lid_gain = v;
+    } else if (key == "gaze") {
+      st.photo_gaze_gain = v;
     } else {
       return "GUISE_QUALITY_SETTINGS: unknown key '" + key +
-             "' (alpha, residual, block, smoothing, beta, texture, damping, lids, mouth, background)";
+             "' (alpha, residual, block, smoothing, beta, texture, damping, lids, gaze, mouth, background)";
     }
   }
   return {};

@@ -354,7 +354,11 @@ void Pipeline::drive_from_face(const track::FaceState& face) {
     if (eye.pupil_ok) {
       const cv::Point2f user = render_eye_frame(eye, e);
       const cv::Point2f rest = gaze_samples_[e] > 0 ? neutral_gaze_[e] : user;
-      const cv::Point2f g = avatar_gaze_[e] + (user - rest);
+      // On a photo the pupils move further than the camera shows the user's: the pupil
+      // reading under-reads an iris' move (the lids clip the iris), the user's and the
+      // photo's alike (docs/rendering.md, "Gaze on photos").
+      const float gain = renderer_->photo() ? settings_.photo_gaze_gain : 1.f;
+      const cv::Point2f g = avatar_gaze_[e] + gain * (user - rest);
       input_.pupil_rel[e] = {std::clamp(g.x, -kMaxGazeX, kMaxGazeX),
                              std::clamp(g.y, -kMaxGazeY, kMaxGazeY)};
     }

@@ -255,6 +255,59 @@ TEST(Photo, LidGainScalesAPhotosLidsOnly) {
   EXPECT_EQ(lid_motion(*mask, 1.f), lid_motion(*mask, 2.f)) << "a drawing's lids are not scaled";
 }
 
+// The shown pupils' moves from the avatar's own (eye 0, in the renderer's eye frame), one
+// per clip frame, at a gaze gain.
+std::vector<cv::Point2f> gaze_motion(const avatar::Avatar& avatar, float gain,
+                                     cv::Point2f* rest_out = nullptr) {
+  Settings s;
+  s.output = {320, 240, 30, PixelFormat::kI420};
+  s.photo_gaze_gain = gain;
+  std::vector<cv::Point2f> motion;
+  auto p = pipeline::Pipeline::create(s);
+  EXPECT_TRUE(p.ok()) << p.error().message;
+  if (!p) return motion;
+  EXPECT_TRUE((*p)->use_avatar(avatar).ok());
+  EXPECT_TRUE((*p)->neutral().ok());
+  const cv::Point2f rest = (*p)->shown().pupil_rel[0];
+  if (rest_out) *rest_out = rest;
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  EXPECT_TRUE(src.ok());
+  if (!src) return motion;
+  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
+    EXPECT_TRUE((*p)->process(*cam).ok());
+    motion.push_back((*p)->shown().pupil_rel[0] - rest);
+  }
+  return motion;
+}
+
+// A photo's pupils move twice as far from its own at gain 2 as at gain 1 (where the
+// pupils' limits allow), and a drawing's as the tracker reads the user's.
+TEST(Photo, GazeGainScalesAPhotosPupilsOnly) {
+  const Photos& ph = photos();
+  ASSERT_EQ(ph.avatars.size(), 3u);
+  cv::Point2f rest;
+  const auto one = gaze_motion(ph.avatars[1], 1.f, &rest), two = gaze_motion(ph.avatars[1], 2.f);
+  ASSERT_EQ(one.size(), static_cast<std::size_t>(kClipFrames));
+  ASSERT_EQ(two.size(), one.size());
+  int moved = 0;
+  for (std::size_t i = 0; i < one.size(); ++i) {
+    // Sideways by over 1% of the corner distance, and within the pupils' limits
+    // (0.35 and 0.2 from the eye's middle) at gain 2 too.
+    const cv::Point2f shown = rest + two[i];
+    if (std::abs(one[i].x) < 0.01 || std::abs(shown.x) > 0.34 || std::abs(shown.y) > 0.19) continue;
+    ++moved;
+    EXPECT_NEAR(two[i].x / one[i].x, 2.0, 0.05) << "frame " << i;
+    EXPECT_NEAR(two[i].y, 2 * one[i].y, 1e-3) << "frame " << i;
+  }
+  EXPECT_GE(moved, kClipFrames / 4) << "the driver's gaze barely moved";
+  auto mask = avatar::make_builtin_avatar("mask");
+  ASSERT_TRUE(mask.ok());
+  const auto drawn_one = gaze_motion(*mask, 1.f), drawn_two = gaze_motion(*mask, 2.f);
+  ASSERT_EQ(drawn_one.size(), drawn_two.size());
+  for (std::size_t i = 0; i < drawn_one.size(); ++i)
+    EXPECT_EQ(drawn_one[i], drawn_two[i]) << "frame " << i << ": a drawing's gaze is not scaled";
+}
+
 // On a photo the lids open as the camera shows the user's eye open, relative to the
 // user's neutral, not as the transfer's pose-normalised lids (which close as the head
 // turns): at gain 1 the shown opening over the avatar's own is the user's relative

@@ -96,6 +96,10 @@ constexpr double kPhotoMinMouth = 0.90;
 constexpr double kPhotoMinEyes = 0.75;
 constexpr double kPhotoMinGaze = 0.5;
 constexpr double kPhotoMinDarkness = 0.5;
+// Takeo keeps what it scored on the day the photo targets were set (docs/rendering.md,
+// "Quality"): mouth 0.93, eyes 0.36, gaze 0.64, darkness 0.73.
+constexpr double kTakeoMinMouth = 0.93, kTakeoMinEyes = 0.36, kTakeoMinGaze = 0.64,
+                 kTakeoMinDarkness = 0.73;
 
 TEST(Quality, PearsonOfLinesAndConstants) {
   const std::vector<double> x = {1, 2, 3, 4, 5};
@@ -151,18 +155,20 @@ Scores quality_of(const avatar::Avatar& av, const pipeline::UserProfile* user = 
   return q;
 }
 
-// Not asserted (not met, see docs/rendering.md): eyes >= 0.7 (0.50: the landmarker barely
-// sees takeo's narrow eyes behind glasses, on the naive puppet too: 0.23).
+// Not asserted (not met, see docs/rendering.md): the built-ins' eyes >= 0.7 (0.57: the
+// landmarker barely sees takeo's narrow eyes behind glasses, on the naive puppet too: 0.23).
 TEST(Quality, TakeoFollowsTheDriver) {
   auto av = takeo();
   ASSERT_TRUE(av.ok()) << av.error().message;
   const Scores q = quality_of(*av);
   EXPECT_GE(q.found_fraction(), kMinFound);
-  EXPECT_GE(q.mouth, kMinMouth);
+  EXPECT_GE(q.mouth, std::max(kMinMouth, kTakeoMinMouth));
+  EXPECT_GE(q.eyes, kTakeoMinEyes);
   EXPECT_GE(q.roll, kMinRoll);
   EXPECT_GE(q.yaw, kMinYaw);
-  EXPECT_GE(q.gaze, kMinGaze) << "the pupils must follow the driver's";
-  EXPECT_GE(q.darkness, kMinDarkness) << "the open mouth must be dark inside";
+  EXPECT_GE(q.gaze, std::max(kMinGaze, kTakeoMinGaze)) << "the pupils must follow the driver's";
+  EXPECT_GE(q.darkness, std::max(kMinDarkness, kTakeoMinDarkness))
+      << "the open mouth must be dark inside";
 }
 
 // Every target of the issue for a colour photo.
