@@ -65,10 +65,10 @@ struct Settings {
   float photo_lid_gain = 2.f;
   /// On a photo avatar the pupils move this many times as far from the avatar's own
   /// (relative to the eye corners) as the tracker reads the user's moving from their
-  /// resting gaze. 1.8: the pupil reading under-reads an iris' move on both faces, so an
+  /// resting gaze. 2: the pupil reading under-reads an iris' move on both faces, so an
   /// independent landmarker then reads the photo's gaze moving about as far as the
   /// driver's (docs/rendering.md, "Gaze on photos"). Drawings keep 1.
-  float photo_gaze_gain = 1.8f;
+  float photo_gaze_gain = 2.f;
 };
 
 /// \brief One frame, end to end, synchronously: camera frame -> tracker (face state) ->

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <utility>
 #include <vector>
 
 #include "core/option_check.hpp"
@@ -188,6 +189,22 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
         }
         cv::Vec3b fill(static_cast<uchar>(kDefaultSclera[0]), static_cast<uchar>(kDefaultSclera[1]),
                        static_cast<uchar>(kDefaultSclera[2]));
+        if (photo && sclera[0].size() >= 4) {
+          // A photo's sclera: the median of the brighter half of the eye beside the iris
+          // (the rest is lashes, lid shadow and skin; with all of it the fill was a flat
+          // beige patch wherever the iris moved away). Luma in tenths (B, G, R weights
+          // about BT.601's).
+          std::vector<std::pair<int, int>> by_luma;  // luma, sample
+          for (std::size_t i = 0; i < sclera[0].size(); ++i)
+            by_luma.emplace_back(sclera[0][i] + 6 * sclera[1][i] + 3 * sclera[2][i],
+                                 static_cast<int>(i));
+          std::sort(by_luma.begin(), by_luma.end());
+          std::vector<uchar> bright[3];
+          for (std::size_t j = by_luma.size() / 2; j < by_luma.size(); ++j)
+            for (int k = 0; k < 3; ++k)
+              bright[k].push_back(sclera[k][static_cast<std::size_t>(by_luma[j].second)]);
+          for (int k = 0; k < 3; ++k) sclera[k].swap(bright[k]);
+        }
         if (!sclera[0].empty()) {
           for (int k = 0; k < 3; ++k) {
             auto mid = sclera[k].begin() + static_cast<std::ptrdiff_t>(sclera[k].size() / 2);
@@ -227,8 +244,8 @@ void GazeSynth::prepare(cv::Mat& framed, const avatar::Landmarks& framed_points,
         // polygon's anti-aliased edge then lies over the photo's own lid line, not over
         // the sclera fill (which showed as a light line along the lids).
         cv::Mat cut_mask(wide.size(), CV_8UC1, cv::Scalar(0));
-        lid_polygon(framed_points, e, kLidMarginFrac * c.len + cut_inside_px, cv::Point2f(wide.tl()),
-                    poly);
+        lid_polygon(framed_points, e, kLidMarginFrac * c.len + cut_inside_px,
+                    cv::Point2f(wide.tl()), poly);
         cv::fillConvexPoly(cut_mask, poly.data(), 6, cv::Scalar(255), cv::LINE_8, kShift);
         for (int y = 0; y < wide.height; ++y) {
           for (int x = 0; x < wide.width; ++x) {

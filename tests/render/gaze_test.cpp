@@ -212,5 +212,42 @@ TEST(Gaze, APhotosEyeAtRestComesBackAsItWas) {
   }
 }
 
+// Where a photo's iris moves away, the white of its eye shows, not the tone of its lids:
+// most of a photo's eye beside the iris is lashes, lid shadow and skin (here 60 % of it),
+// and their median made the fill a flat beige patch.
+TEST(Gaze, WhereAPhotosIrisMovesAwayTheWhiteOfItsEyeShows) {
+  avatar::Avatar photo = avatar::make_builtin_avatar("mask", 512).value();
+  cv::GaussianBlur(photo.image, photo.image, cv::Size(7, 7), 2.0);
+  const cv::Vec3b white(235, 238, 240), lid(70, 90, 120);
+  for (int e = 0; e < 2; ++e) {
+    const cv::Point2f c = photo.pupils[e].centre;
+    const float r0 = photo.pupils[e].radius;
+    std::vector<cv::Point> lids;
+    for (int k = 0; k < 6; ++k)
+      lids.emplace_back(cvRound(photo.landmarks(36 + 6 * e + k, 0)),
+                        cvRound(photo.landmarks(36 + 6 * e + k, 1)));
+    cv::Mat mask(photo.image.size(), CV_8UC1, cv::Scalar(0));
+    cv::fillConvexPoly(mask, lids, cv::Scalar(255));
+    // The eye beside the iris: 40 % of it white, 60 % lid, in columns, so that any part
+    // of it (however far inside the lids it is sampled) holds the same shares.
+    for (int y = 0; y < photo.image.rows; ++y)
+      for (int x = 0; x < photo.image.cols; ++x)
+        if (mask.at<uchar>(y, x) && std::hypot(x - c.x, y - c.y) > r0)
+          photo.image.at<cv::Vec3b>(y, x) = x % 5 < 2 ? white : lid;
+  }
+  for (int x = 0; x < photo.image.cols; ++x) {  // a grain no drawing has
+    photo.image.at<cv::Vec3b>(0, x) = cv::Vec3b::all(static_cast<uchar>(x % 200));
+  }
+  ASSERT_FALSE(is_drawing(photo.image));
+  auto r = renderer(photo);
+  RenderInput in = r->neutral_input();
+  const cv::Point2f rest = pupil_absolute(in.target, 0, in.pupil_rel[0]);
+  in.pupil_rel[0].x += 0.3f;  // the iris moves away from where the photo has it
+  Out out({1280, 720});
+  ASSERT_TRUE(r->render(in, nullptr, out.frame).ok());
+  const cv::Vec3b shown = out.frame.pixels().at<cv::Vec3b>(cvRound(rest.y), cvRound(rest.x));
+  EXPECT_LT(cv::norm(cv::Vec3d(shown) - cv::Vec3d(white)), kColourTolerance) << shown;
+}
+
 }  // namespace
 }  // namespace guise::render
