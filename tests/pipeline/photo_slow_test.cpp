@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <limits>
 
 #include <fmt/format.h>
@@ -201,6 +202,24 @@ double lid_opening(const avatar::Landmarks& p) {
   return (lo - up).dot(down) / std::hypot(c1.x - c0.x, c1.y - c0.y);
 }
 
+// Drives a pipeline with \p s and \p avatar through the clip: \p at_rest sees it after its
+// neutral, \p per_frame after each frame.
+void over_clip(const avatar::Avatar& avatar, const Settings& s,
+               const std::function<void(const pipeline::Pipeline&)>& at_rest,
+               const std::function<void(const pipeline::Pipeline&)>& per_frame) {
+  auto p = pipeline::Pipeline::create(s);
+  ASSERT_TRUE(p.ok()) << p.error().message;
+  ASSERT_TRUE((*p)->use_avatar(avatar).ok());
+  ASSERT_TRUE((*p)->neutral().ok());
+  at_rest(**p);
+  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
+  ASSERT_TRUE(src.ok());
+  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
+    EXPECT_TRUE((*p)->process(*cam).ok());
+    per_frame(**p);
+  }
+}
+
 // The shown lids' openings minus the avatar's own (\p rest), one per clip frame, at a lid
 // gain; \p relative_out, if given, takes the user's relative eye openness of each frame
 // (NaN where no face was followed: a shut eye's is 0).
@@ -210,25 +229,18 @@ std::vector<double> lid_motion(const avatar::Avatar& avatar, float gain, double*
   s.output = {320, 240, 30, PixelFormat::kI420};
   s.photo_lid_gain = gain;
   std::vector<double> motion;
-  auto p = pipeline::Pipeline::create(s);
-  EXPECT_TRUE(p.ok()) << p.error().message;
-  if (!p) return motion;
-  EXPECT_TRUE((*p)->use_avatar(avatar).ok());
-  EXPECT_TRUE((*p)->neutral().ok());
-  const double rest = lid_opening((*p)->shown().target);
+  double rest = 0;
+  over_clip(
+      avatar, s, [&](const pipeline::Pipeline& p) { rest = lid_opening(p.shown().target); },
+      [&](const pipeline::Pipeline& p) {
+        const bool ok = p.face().ok;
+        motion.push_back(ok ? lid_opening(p.shown().target) - rest : 0.0);
+        if (relative_out) {
+          relative_out->push_back(ok ? p.shown().eye_openness[0]
+                                     : std::numeric_limits<double>::quiet_NaN());
+        }
+      });
   if (rest_out) *rest_out = rest;
-  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
-  EXPECT_TRUE(src.ok());
-  if (!src) return motion;
-  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
-    EXPECT_TRUE((*p)->process(*cam).ok());
-    const bool ok = (*p)->face().ok;
-    motion.push_back(ok ? lid_opening((*p)->shown().target) - rest : 0.0);
-    if (relative_out) {
-      relative_out->push_back(ok ? (*p)->shown().eye_openness[0]
-                                 : std::numeric_limits<double>::quiet_NaN());
-    }
-  }
   return motion;
 }
 
@@ -263,20 +275,11 @@ std::vector<cv::Point2f> gaze_motion(const avatar::Avatar& avatar, float gain,
   s.output = {320, 240, 30, PixelFormat::kI420};
   s.photo_gaze_gain = gain;
   std::vector<cv::Point2f> motion;
-  auto p = pipeline::Pipeline::create(s);
-  EXPECT_TRUE(p.ok()) << p.error().message;
-  if (!p) return motion;
-  EXPECT_TRUE((*p)->use_avatar(avatar).ok());
-  EXPECT_TRUE((*p)->neutral().ok());
-  const cv::Point2f rest = (*p)->shown().pupil_rel[0];
+  cv::Point2f rest;
+  over_clip(
+      avatar, s, [&](const pipeline::Pipeline& p) { rest = p.shown().pupil_rel[0]; },
+      [&](const pipeline::Pipeline& p) { motion.push_back(p.shown().pupil_rel[0] - rest); });
   if (rest_out) *rest_out = rest;
-  auto src = io::open_source("replay:" + test::data_path("carphone.mp4").string(), {});
-  EXPECT_TRUE(src.ok());
-  if (!src) return motion;
-  while (auto cam = (*src)->read(std::chrono::milliseconds(1000))) {
-    EXPECT_TRUE((*p)->process(*cam).ok());
-    motion.push_back((*p)->shown().pupil_rel[0] - rest);
-  }
   return motion;
 }
 

@@ -146,6 +146,17 @@ TEST(Gaze, AvatarsWithoutPupilsGetIrisesInTheConfiguredColour) {
   }
 }
 
+// Eye \p e's lid polygon (its six points), filled.
+cv::Mat lid_mask(const avatar::Avatar& a, int e) {
+  std::vector<cv::Point> lids;
+  for (int k = 0; k < 6; ++k)
+    lids.emplace_back(cvRound(a.landmarks(36 + 6 * e + k, 0)),
+                      cvRound(a.landmarks(36 + 6 * e + k, 1)));
+  cv::Mat mask(a.image.size(), CV_8UC1, cv::Scalar(0));
+  cv::fillConvexPoly(mask, lids, cv::Scalar(255));
+  return mask;
+}
+
 TEST(Gaze, IrisPartsHiddenByTheLidsAreFilledByCircularSymmetry) {
   // An avatar whose iris is half under the upper lid: a radial pattern (colour by radius).
   auto a = avatar::make_builtin_avatar("mask", 512).value();
@@ -153,12 +164,7 @@ TEST(Gaze, IrisPartsHiddenByTheLidsAreFilledByCircularSymmetry) {
   for (int e = 0; e < 2; ++e) {
     a.pupils[e].centre.y -= 0.5f * r0;  // the top part is now under the lid
     const cv::Point2f c = a.pupils[e].centre;
-    std::vector<cv::Point> lids;
-    for (int k = 0; k < 6; ++k)
-      lids.emplace_back(cvRound(a.landmarks(36 + 6 * e + k, 0)),
-                        cvRound(a.landmarks(36 + 6 * e + k, 1)));
-    cv::Mat mask(a.image.size(), CV_8UC1, cv::Scalar(0));
-    cv::fillConvexPoly(mask, lids, cv::Scalar(255));
+    const cv::Mat mask = lid_mask(a, e);
     for (int y = 0; y < a.image.rows; ++y)
       for (int x = 0; x < a.image.cols; ++x) {
         const float rho = std::hypot(x - c.x, y - c.y);
@@ -222,12 +228,7 @@ TEST(Gaze, WhereAPhotosIrisMovesAwayTheWhiteOfItsEyeShows) {
   for (int e = 0; e < 2; ++e) {
     const cv::Point2f c = photo.pupils[e].centre;
     const float r0 = photo.pupils[e].radius;
-    std::vector<cv::Point> lids;
-    for (int k = 0; k < 6; ++k)
-      lids.emplace_back(cvRound(photo.landmarks(36 + 6 * e + k, 0)),
-                        cvRound(photo.landmarks(36 + 6 * e + k, 1)));
-    cv::Mat mask(photo.image.size(), CV_8UC1, cv::Scalar(0));
-    cv::fillConvexPoly(mask, lids, cv::Scalar(255));
+    const cv::Mat mask = lid_mask(photo, e);
     // The eye beside the iris: 40 % of it white, 60 % lid, in columns, so that any part
     // of it (however far inside the lids it is sampled) holds the same shares.
     for (int y = 0; y < photo.image.rows; ++y)
