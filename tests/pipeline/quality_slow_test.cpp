@@ -155,7 +155,7 @@ Scores quality_of(const avatar::Avatar& av, const pipeline::UserProfile* user = 
   return q;
 }
 
-// Not asserted (not met, see docs/rendering.md): the built-ins' eyes >= 0.7 (0.57: the
+// Not asserted (not met, see docs/rendering.md): the built-ins' eyes >= 0.7 (0.61: the
 // landmarker barely sees takeo's narrow eyes behind glasses, on the naive puppet too: 0.23).
 TEST(Quality, TakeoFollowsTheDriver) {
   auto av = takeo();
